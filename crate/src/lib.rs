@@ -6,5 +6,10 @@
 //! `ARCHITECTURE.md` at the repository root for the invariants this crate keeps.
 
 pub mod catalog;
+pub mod grid;
 pub mod map;
 pub mod region;
+pub mod seed;
+
+#[cfg(all(test, target_arch = "wasm32"))]
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);

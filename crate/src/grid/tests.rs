@@ -1,0 +1,602 @@
+//! Rule tests of the grid simulator, on small text maps and on Saturn.
+
+use super::ascii;
+use super::obs::{CHANNELS, MARKER, object};
+use super::*;
+use crate::grid::event::SignalResult;
+use crate::grid::geom::Dir;
+use crate::map::CellIdx;
+
+fn sim(rows: &[&str], config: GridConfig) -> GridSim {
+    GridSim::with_scenario(ascii::scenario(rows).unwrap(), config, 1).unwrap()
+}
+
+fn plain() -> GridConfig {
+    GridConfig {
+        planning: false,
+        features: Features::none(),
+        ..GridConfig::default()
+    }
+}
+
+fn at(s: &GridSim, row: usize, col: usize) -> CellIdx {
+    s.building().idx(row, col)
+}
+
+/// Agent 0 medic, 1 engineer, 2 transporter (the default roles).
+fn pose(s: &mut GridSim, i: usize, row: usize, col: usize, dir: Dir) {
+    let c = at(s, row, col);
+    s.set_agent_pose(i, c, dir).unwrap();
+}
+
+/// Places all three agents: (row, col, dir) for medic, engineer, transporter.
+fn poses(s: &mut GridSim, p: [(usize, usize, Dir); 3]) {
+    let p = p.map(|(r, c, d)| (at(s, r, c), d));
+    s.set_poses(p).unwrap();
+}
+
+fn only(s: &mut GridSim, i: usize, a: Action) -> StepOutcome {
+    let mut inputs = [AgentInput::default(); N_AGENTS];
+    inputs[i] = a.into();
+    s.step(&inputs)
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn expected_displacement_equals_speed_limit() {
+    let corridor = [
+        "#".repeat(40),
+        format!("#{}#", ".".repeat(38)),
+        "#".repeat(40),
+    ];
+    let rows: Vec<&str> = corridor.iter().map(String::as_str).collect();
+    let config = GridConfig {
+        mission_steps: Some(1_000_000),
+        ..plain()
+    };
+    let mut s = GridSim::with_scenario(ascii::scenario(&rows).unwrap(), config, 9).unwrap();
+    // Park the other two out of the way at the far end, facing the wall.
+    for (role_agent, action, expect) in [
+        (0usize, Action::Forward3, 4.317 / 4.0),
+        (0, Action::Forward1, 1.0),
+        (1, Action::Forward1, 3.669 / 4.0),
+        (1, Action::Forward2, 3.669 / 4.0),
+        (2, Action::Forward3, 5.180 / 4.0),
+        (2, Action::Forward2, 5.180 / 4.0),
+    ] {
+        let n = 4000;
+        let mut total = 0usize;
+        for k in 0..n {
+            let mut p = [(1, 36, Dir::East), (1, 37, Dir::East), (1, 38, Dir::East)];
+            p[role_agent] = (1, 1 + k % 20, Dir::East);
+            poses(&mut s, p);
+            let before = s.agents()[role_agent].cell;
+            only(&mut s, role_agent, action);
+            total += (s.agents()[role_agent].cell - before) as usize;
+        }
+        let mean = total as f64 / n as f64;
+        assert!(
+            (mean - expect).abs() < 0.04,
+            "agent {role_agent} {action:?}: mean {mean}, expected {expect}"
+        );
+    }
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn walls_and_rubble_stop_movement() {
+    let mut s = sim(&["#####", "#.1.#", "#...#", "#####"], plain());
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (1, 3, Dir::West), (2, 3, Dir::West)],
+    );
+    for _ in 0..10 {
+        only(&mut s, 0, Action::Forward3);
+    }
+    assert_eq!(s.agents()[0].cell, at(&s, 1, 1), "rubble blocks");
+    only(&mut s, 0, Action::TurnLeft);
+    only(&mut s, 0, Action::Forward3);
+    assert_eq!(s.agents()[0].cell, at(&s, 1, 1), "wall blocks");
+    assert_eq!(s.agents()[0].dir, Dir::North);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn engineer_clears_one_block_per_toggle_and_others_cannot() {
+    let mut s = sim(&["######", "#.3..#", "#....#", "######"], plain());
+    poses(
+        &mut s,
+        [(2, 1, Dir::East), (1, 1, Dir::East), (2, 4, Dir::East)],
+    );
+    let rubble = at(&s, 1, 2);
+    assert!(s.opaque()[rubble as usize]);
+    let mut rewards = 0.0;
+    for left in [2u8, 1, 0] {
+        rewards += only(&mut s, 1, Action::Toggle).rewards[1];
+        assert_eq!(s.rubble()[rubble as usize], left);
+        assert!(s.events().iter().any(
+            |e| matches!(e.kind, EventKind::RubbleCleared { remaining } if remaining == left)
+        ));
+    }
+    assert_eq!(rewards, 3.0);
+    assert!(
+        !s.opaque()[rubble as usize],
+        "cleared rubble no longer occludes"
+    );
+    // The medic facing rubble is refused.
+    let mut s = sim(&["######", "#.3..#", "#....#", "######"], plain());
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 1, Dir::East), (2, 4, Dir::East)],
+    );
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.rubble()[at(&s, 1, 2) as usize], 3);
+    assert!(matches!(
+        s.events()[0].kind,
+        EventKind::Refused {
+            reason: Refusal::WrongRole,
+            ..
+        }
+    ));
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn medic_stabilizes_regular_victims_only_medic() {
+    let mut s = sim(&["######", "#.A..#", "#....#", "######"], plain());
+    poses(
+        &mut s,
+        [(2, 4, Dir::West), (1, 1, Dir::East), (1, 4, Dir::West)],
+    );
+    only(&mut s, 1, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Unstabilized);
+    pose(&mut s, 1, 2, 1, Dir::East);
+    pose(&mut s, 0, 1, 1, Dir::East);
+    let out = only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
+    assert_eq!(out.rewards[0], 1.0);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn critical_victim_needs_a_teammate_within_two_cells() {
+    let rows = ["##########", "#.C......#", "#........#", "##########"];
+    let mut s = sim(&rows, plain());
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 8, Dir::East), (1, 8, Dir::East)],
+    );
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Unstabilized);
+    assert!(matches!(
+        s.events()[0].kind,
+        EventKind::Refused {
+            reason: Refusal::NeedsTeammate,
+            ..
+        }
+    ));
+    // Teammate at distance sqrt(5) > 2: still not enough.
+    pose(&mut s, 1, 2, 4, Dir::East);
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Unstabilized);
+    // Teammate at distance 2 (two cells east of the victim).
+    pose(&mut s, 2, 1, 4, Dir::East);
+    let out = only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
+    assert_eq!(out.rewards[0], 1.0);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn carry_and_evacuate_scores_only_in_the_right_zone() {
+    let rows = ["#######", "#.B...#", "#.....#", "#ab...#", "#######"];
+    let mut s = sim(&rows, plain());
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 5, Dir::East), (1, 3, Dir::West)],
+    );
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
+    // Transporter picks it up (reward 1, paid once).
+    let out = only(&mut s, 2, Action::PickUp);
+    assert_eq!(out.rewards[2], 1.0);
+    assert_eq!(s.agents()[2].carrying, Some(0));
+    assert_eq!(s.victim_at(at(&s, 1, 2)), None);
+    // Walk to (2,1) facing south: zone A below. Wrong zone keeps the victim.
+    pose(&mut s, 0, 2, 4, Dir::East);
+    pose(&mut s, 2, 2, 1, Dir::South);
+    let out = only(&mut s, 2, Action::Toggle);
+    assert_eq!(out.score, 0);
+    assert_eq!(s.agents()[2].carrying, Some(0));
+    assert!(
+        s.events()
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::VictimEvacuated { success: false, .. }))
+    );
+    // Zone B below (2,2).
+    pose(&mut s, 2, 2, 2, Dir::South);
+    let out = only(&mut s, 2, Action::Toggle);
+    assert_eq!(out.score, 10);
+    assert_eq!(out.rewards[2], 10.0);
+    assert_eq!(s.victims()[0].state, VictimState::Evacuated);
+    assert_eq!(s.agents()[2].carrying, None);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn who_may_carry_what() {
+    let rows = ["#######", "#.A.C.#", "#.....#", "#######"];
+    let mut s = sim(&rows, plain());
+    poses(
+        &mut s,
+        [(2, 5, Dir::East), (1, 1, Dir::East), (2, 1, Dir::East)],
+    );
+    only(&mut s, 1, Action::PickUp);
+    assert_eq!(
+        s.agents()[1].carrying,
+        None,
+        "engineer cannot move an unstabilized victim"
+    );
+    pose(&mut s, 1, 2, 2, Dir::East);
+    pose(&mut s, 0, 1, 1, Dir::East);
+    only(&mut s, 0, Action::PickUp);
+    assert_eq!(
+        s.agents()[0].carrying,
+        Some(0),
+        "medic relocates a regular victim"
+    );
+    // Carrying slows the medic.
+    assert!((s.speed_limit(0) - 2.374 / 4.0).abs() < 1e-9);
+    // Put it down in front, then nobody carries an unstabilized critical victim.
+    pose(&mut s, 0, 1, 3, Dir::West);
+    only(&mut s, 0, Action::PickUp);
+    assert_eq!(s.victim_at(at(&s, 1, 2)), Some(0));
+    pose(&mut s, 0, 1, 3, Dir::East);
+    only(&mut s, 0, Action::PickUp);
+    assert_eq!(s.agents()[0].carrying, None);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn planning_stage_freezes_movement_but_allows_markers() {
+    let config = GridConfig {
+        planning: true,
+        ..GridConfig::default()
+    };
+    let mut s = GridSim::new(config, 3).unwrap();
+    assert_eq!(s.phase(), Phase::Planning);
+    assert_eq!(s.planning_steps(), 480);
+    assert_eq!(s.total_steps(), 480 + 3600);
+    let start = s.agents()[2].cell;
+    only(&mut s, 2, Action::Forward3);
+    assert_eq!(s.agents()[2].cell, start);
+    // Face a cell that can hold a marker.
+    let dir = Dir::ALL
+        .into_iter()
+        .find(|&d| {
+            s.set_agent_pose(2, start, d).unwrap();
+            s.facing(2).is_some_and(|f| !s.building().cell(f).opaque())
+        })
+        .unwrap();
+    s.set_agent_pose(2, start, dir).unwrap();
+    let mut inputs = [AgentInput::default(); 3];
+    inputs[2].marker = Some(MarkerCommand::Place(MarkerKind::Rubble));
+    s.step(&inputs);
+    let f = s.facing(2).unwrap();
+    assert_eq!(s.marker_at(f), Some((MarkerKind::Rubble, 2)));
+    while s.phase() == Phase::Planning {
+        s.step(&[AgentInput::default(); 3]);
+    }
+    assert_eq!(s.step_count(), 480);
+    let mut steps = 480;
+    while !s.done() {
+        s.step(&[AgentInput::default(); 3]);
+        steps += 1;
+    }
+    assert_eq!(steps, 4080);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn markers_are_seen_by_everyone_except_in_a_blackout() {
+    let rows = ["##########", "#........#", "#........#", "##########"];
+    let mut config = plain();
+    config.features.markers = true;
+    let mut s = sim(&rows, config);
+    // The engineer faces the wall and cannot see (1, 2).
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 8, Dir::East), (1, 8, Dir::East)],
+    );
+    let mut inputs = [AgentInput::default(); 3];
+    inputs[0].marker = Some(MarkerCommand::Place(MarkerKind::CriticalVictim));
+    s.step(&inputs);
+    let m = at(&s, 1, 2);
+    let mut obs = CompactObs::default();
+    s.compact_obs(1, &mut obs);
+    assert!(!obs.cells.contains(&m));
+    assert_eq!(
+        obs.markers,
+        vec![(m, MarkerKind::CriticalVictim as u8 | (1 << 4))]
+    );
+    let mut dense = DenseObs::new(&s);
+    dense.update(&mut s);
+    assert_eq!(dense.agent(1)[m as usize * CHANNELS + MARKER], 5 | (1 << 4));
+    // Removal by anyone.
+    pose(&mut s, 2, 1, 3, Dir::West);
+    let mut inputs = [AgentInput::default(); 3];
+    inputs[2].marker = Some(MarkerCommand::Remove);
+    s.step(&inputs);
+    assert_eq!(s.marker_at(m), None);
+    assert!(
+        s.events()
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::MarkerRemoved { placer: 0, .. }))
+    );
+    dense.update(&mut s);
+    assert_eq!(dense.agent(1)[m as usize * CHANNELS + MARKER], 0);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn threat_plate_collapses_and_rearms_after_forty_seconds() {
+    let rows = ["#########", "#.T.x...#", "#.......#", "#########"];
+    let mut config = plain();
+    config.features.secondary_collapse = true;
+    let mut s = sim(&rows, config);
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 7, Dir::East), (2, 6, Dir::East)],
+    );
+    only(&mut s, 0, Action::Forward1);
+    assert_eq!(s.agents()[0].cell, at(&s, 1, 2));
+    let x = at(&s, 1, 4) as usize;
+    assert_eq!(s.rubble()[x], 2);
+    assert!(s.opaque()[x]);
+    assert!(
+        s.events()
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Collapse { cells: 1, .. }))
+    );
+    // Engineer clears it; stepping again within 40 s does nothing.
+    pose(&mut s, 1, 1, 5, Dir::West);
+    only(&mut s, 1, Action::Toggle);
+    only(&mut s, 1, Action::Toggle);
+    assert_eq!(s.rubble()[x], 0);
+    pose(&mut s, 0, 1, 1, Dir::East);
+    only(&mut s, 0, Action::Forward1);
+    assert_eq!(s.rubble()[x], 0);
+    for _ in 0..160 {
+        s.step(&[AgentInput::default(); 3]);
+    }
+    pose(&mut s, 0, 1, 1, Dir::East);
+    only(&mut s, 0, Action::Forward1);
+    assert_eq!(s.rubble()[x], 2, "re-armed after 160 steps");
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn signal_plates_answer_the_transporter_only() {
+    let rows = ["#########", "#.S..C..#", "#.......#", "#########"];
+    let mut config = plain();
+    config.features.signals = true;
+    let mut s = sim(&rows, config);
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 7, Dir::East), (2, 1, Dir::North)],
+    );
+    only(&mut s, 0, Action::Forward1);
+    assert!(s.events().is_empty(), "the medic triggers nothing");
+    pose(&mut s, 0, 2, 3, Dir::East);
+    pose(&mut s, 2, 1, 1, Dir::East);
+    only(&mut s, 2, Action::Forward1);
+    assert!(s.events().iter().any(|e| matches!(
+        e.kind,
+        EventKind::Signal {
+            result: SignalResult::CriticalVictim,
+            ..
+        }
+    )));
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn task_visibility_hides_types() {
+    let rows = ["#######", "#.A...#", "#.B...#", "#######"];
+    let mut config = plain();
+    config.features.task_visibility = true;
+    let mut s = sim(&rows, config);
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 1, Dir::East), (1, 5, Dir::East)],
+    );
+    let a = at(&s, 1, 2);
+    let b = at(&s, 2, 2);
+    let mut obs = CompactObs::default();
+    s.compact_obs(0, &mut obs);
+    let k = obs.cells.iter().position(|&c| c == a).unwrap();
+    assert_eq!(obs.contents[k][0], object::VICTIM);
+    assert_eq!(obs.contents[k][1], 1, "the medic sees type A");
+    s.compact_obs(1, &mut obs);
+    let k = obs.cells.iter().position(|&c| c == b).unwrap();
+    assert_eq!(
+        obs.contents[k][1], 7,
+        "the engineer sees a regular victim of unknown type"
+    );
+    only(&mut s, 0, Action::Toggle);
+    s.compact_obs(0, &mut obs);
+    let k = obs.cells.iter().position(|&c| c == a).unwrap();
+    assert_eq!(obs.contents[k][1], 8, "stabilized victims show no type");
+}
+
+fn random_inputs(rng: &mut crate::seed::SimRng) -> [AgentInput; 3] {
+    use rand::RngExt;
+    std::array::from_fn(|_| {
+        let action = Action::BASIC[rng.random_range(0..Action::BASIC.len())];
+        let marker = (rng.random_range(0..40) == 0)
+            .then(|| MarkerCommand::Place(MarkerKind::ALL[rng.random_range(0..8usize)]));
+        AgentInput { action, marker }
+    })
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn same_seed_same_episode() {
+    let run = |seed: u64| {
+        let mut s = GridSim::new(GridConfig::default(), seed).unwrap();
+        let mut rng = crate::seed::rng(77);
+        for _ in 0..1500 {
+            s.step(&random_inputs(&mut rng));
+        }
+        s.state_hash()
+    };
+    assert_eq!(run(5), run(5));
+    assert_ne!(run(5), run(6));
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn randomization_levels() {
+    let mission = crate::catalog::Catalog::builtin();
+    let m = mission.mission("saturn-a").unwrap();
+    let cells: Vec<CellIdx> = m.victims.iter().map(|v| v.cell).collect();
+    let mut types: Vec<_> = m.victims.iter().map(|v| v.victim_type).collect();
+    types.sort();
+    let config = |r| GridConfig {
+        randomization: r,
+        ..GridConfig::default()
+    };
+    let s = GridSim::new(config(Randomization::Victims), 11).unwrap();
+    let now: Vec<CellIdx> = s.victims().iter().map(|v| v.cell.unwrap()).collect();
+    assert_eq!(now, cells);
+    let mut t: Vec<_> = s.victims().iter().map(|v| v.victim_type).collect();
+    assert_ne!(
+        t,
+        m.victims.iter().map(|v| v.victim_type).collect::<Vec<_>>()
+    );
+    t.sort();
+    assert_eq!(t, types);
+    let s = GridSim::new(config(Randomization::All), 11).unwrap();
+    let b = s.building();
+    for v in s.victims() {
+        let c = v.cell.unwrap();
+        assert_eq!(
+            b.areas[b.area_of(c) as usize].kind,
+            crate::map::AreaKind::Room
+        );
+    }
+    assert_eq!(
+        s.rubble().iter().filter(|&&h| h > 0).count(),
+        m.rubble.iter().filter(|&&h| h > 0).count()
+    );
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn saturn_c_rubble_falls_at_seven_minutes() {
+    let config = GridConfig {
+        mission: "saturn-c".to_string(),
+        planning: false,
+        ..GridConfig::default()
+    };
+    let mut s = GridSim::new(config, 2).unwrap();
+    let mut fell = None;
+    for step in 0..2000u32 {
+        s.step(&[AgentInput::default(); 3]);
+        if s.events()
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::RubbleFell { .. }))
+        {
+            fell = Some(step + 1);
+        }
+    }
+    assert_eq!(fell, Some(420 * 4));
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn bad_configs_are_errors() {
+    let e = GridSim::new(
+        GridConfig {
+            mission: "saturn-z".to_string(),
+            ..GridConfig::default()
+        },
+        1,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("saturn-z"), "{e}");
+    let e = GridConfig::from_json("cfg.json", r#"{"mision": "saturn-a"}"#).unwrap_err();
+    assert!(
+        e.to_string().contains("cfg.json") && e.to_string().contains("mision"),
+        "{e}"
+    );
+    let e = GridConfig::from_json(
+        "cfg.json",
+        r#"{"fov": {"range": 0, "half_angle_deg": 25.5}}"#,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("fov.range"), "{e}");
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn check_invariants(s: &GridSim, scored: u32) {
+        let b = s.building();
+        let total = s.mission().victims.len();
+        let mut seen = 0;
+        for (k, v) in s.victims().iter().enumerate() {
+            seen += 1;
+            match (v.state, v.cell, v.carried_by) {
+                (VictimState::Evacuated, None, None) => {}
+                (_, Some(c), None) => assert_eq!(s.victim_at(c), Some(k as u16)),
+                (_, None, Some(a)) => assert_eq!(s.agents()[a as usize].carrying, Some(k as u16)),
+                other => panic!("victim {k} in an impossible state {other:?}"),
+            }
+        }
+        assert_eq!(seen, total);
+        for (i, a) in s.agents().iter().enumerate() {
+            assert!(
+                b.cell(a.cell).walkable(),
+                "agent {i} in a {:?}",
+                b.cell(a.cell)
+            );
+            assert_eq!(s.rubble()[a.cell as usize], 0, "agent {i} inside rubble");
+            assert_eq!(s.agent_at(a.cell), Some(i as u8));
+        }
+        assert_eq!(s.score(), scored);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn invariants_hold_under_random_play(seed in 0u64..1000, region in 0usize..2) {
+            let config = GridConfig {
+                region: ["top-left", "full"][region].to_string(),
+                planning: false,
+                randomization: Randomization::All,
+                allow_swap: true,
+                allow_forced_drop: true,
+                ..GridConfig::default()
+            };
+            let mut s = GridSim::new(config, seed).unwrap();
+            let mut rng = crate::seed::rng(seed ^ 0xabc);
+            let mut scored = 0;
+            for _ in 0..600 {
+                use rand::RngExt;
+                let inputs: [AgentInput; 3] = std::array::from_fn(|_| {
+                    Action::ALL[rng.random_range(0..Action::ALL.len())].into()
+                });
+                s.step(&inputs);
+                for e in s.events() {
+                    if let EventKind::VictimEvacuated { points, success: true, .. } = e.kind {
+                        scored += points;
+                    }
+                }
+                check_invariants(&s, scored);
+            }
+        }
+    }
+}
