@@ -415,12 +415,19 @@ pub fn import(source: &Path, out: &Path) -> Result<ImportReport> {
         }
     }
     // Walkable cells outside every rectangle (mostly door cells) take the area of
-    // the nearest labelled cell, breadth first in a fixed order.
-    let mut queue: VecDeque<usize> = (0..area_of.len())
+    // the nearest labelled cell, breadth first in a fixed order, up to
+    // FILL_DEPTH cells away (enough for doorways; the floor outside the
+    // building stays unlabelled).
+    const FILL_DEPTH: u8 = 2;
+    let mut queue: VecDeque<(usize, u8)> = (0..area_of.len())
         .filter(|&i| area_of[i] != NO_AREA)
+        .map(|i| (i, 0))
         .collect();
     let mut filled = 0;
-    while let Some(i) = queue.pop_front() {
+    while let Some((i, depth)) = queue.pop_front() {
+        if depth == FILL_DEPTH {
+            continue;
+        }
         let (r, c) = (i / WIDTH, i % WIDTH);
         for (dr, dc) in [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)] {
             let (nr, nc) = (r as i32 + dr, c as i32 + dc);
@@ -431,7 +438,7 @@ pub fn import(source: &Path, out: &Path) -> Result<ImportReport> {
             if area_of[j] == NO_AREA && cells[j].walkable() {
                 area_of[j] = area_of[i];
                 filled += 1;
-                queue.push_back(j);
+                queue.push_back((j, depth + 1));
             }
         }
     }

@@ -5,7 +5,8 @@
 //! can still be scored, and openings where the cut would seal a room. The
 //! thesis's top-left region (17 rows x 28 columns, four victims, M1 at most 120)
 //! needs both: its cut has no evacuation zone, and it leaves room B8 without
-//! its door (which is on row 18).
+//! its door (which is on row 18). The left, middle and right thirds add the
+//! zone types their cut lacks.
 
 use crate::map::{EvacuationZone, MapError, Rect, parse_json};
 use serde::{Deserialize, Serialize};

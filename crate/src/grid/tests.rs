@@ -600,3 +600,55 @@ mod properties {
         }
     }
 }
+
+/// A fixed seed and input script give this state hash on every target: the
+/// same test runs natively and in Chromium (wasm32), so a mismatch on either
+/// shows a cross-target difference (or a rule change, which must update it).
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn golden_episode_is_identical_on_every_target() {
+    let mut s = GridSim::new(GridConfig::default(), 2026).unwrap();
+    let mut rng = crate::seed::rng(99);
+    while !s.done() {
+        s.step(&random_inputs(&mut rng));
+    }
+    assert_eq!(s.step_count(), 4080);
+    assert_eq!(format!("{:016x}", s.state_hash()), GOLDEN_HASH);
+}
+
+const GOLDEN_HASH: &str = "71fc1ae300771663";
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn saturn_d_blackout_hides_markers_from_six_to_four_minutes_left() {
+    let config = GridConfig {
+        mission: "saturn-d".to_string(),
+        planning: false,
+        ..GridConfig::default()
+    };
+    let mut s = GridSim::new(config, 4).unwrap();
+    let start = s.agents()[0].cell;
+    let dir = Dir::ALL
+        .into_iter()
+        .find(|&d| {
+            s.set_agent_pose(0, start, d).unwrap();
+            s.facing(0).is_some_and(|f| !s.building().cell(f).opaque())
+        })
+        .unwrap();
+    s.set_agent_pose(0, start, dir).unwrap();
+    let mut inputs = [AgentInput::default(); 3];
+    inputs[0].marker = Some(MarkerCommand::Place(MarkerKind::Sos));
+    s.step(&inputs);
+    let mut obs = CompactObs::default();
+    let mut dark = Vec::new();
+    while !s.done() {
+        s.step(&[AgentInput::default(); 3]);
+        s.compact_obs(1, &mut obs);
+        if obs.markers.is_empty() {
+            dark.push(s.step_count());
+        }
+    }
+    assert_eq!(dark.first(), Some(&(540 * 4)));
+    assert_eq!(dark.last(), Some(&(660 * 4 - 1)));
+    assert_eq!(dark.len(), 120 * 4);
+}

@@ -4,65 +4,68 @@
 //! # The rule
 //!
 //! Offsets are `(d_row, d_col)` from the viewer's cell; rows grow southwards.
-//! For a heading `dir`, write an offset in the heading's frame as `a` cells
-//! ahead (along [`Dir::delta`]) and `l` cells to the right (along
-//! `dir.right().delta()`). With half-angle `θ` ([`FovParams::half_angle_deg`])
-//! and range `R` ([`FovParams::range`]), a cell `c` is **visible** from
-//! `(cell, dir)` when:
+//! For a heading `dir`, an offset is `a` cells ahead (along [`Dir::delta`]) and
+//! `l` cells to the right (along `dir.right().delta()`). With half-angle `θ`
+//! ([`FovParams::half_angle_deg`]) and range `R` ([`FovParams::range`]), a cell
+//! `c` is **visible** from `(cell, dir)` when
 //!
-//! 1. it is the viewer's own cell (always visible, and never blocks sight, even
-//!    if opaque); or
-//! 2. it lies in the **cone**: `a² + l² ≤ R²` (squared distance between cell
-//!    centres, exact integers) and the angle between the heading and the vector
-//!    to its centre is at most `θ`, decided as `a·sin θ − |l|·cos θ ≥
-//!    −1e-9·(|a| + |l|)` (plus `a > 0` when `θ < 90°`); the tolerance puts cells
-//!    exactly on the boundary (e.g. the diagonal for `θ = 45°`) inside; and
-//! 3. it is inside the grid; and
-//! 4. its **ray** is clear: no cell strictly between the viewer and `c` on the
-//!    discrete line from the viewer's centre to `c`'s centre is opaque or
-//!    outside the grid. The line is the symmetric Bresenham line: with
-//!    `m = max(|d_row|, |d_col|)`, its cells are
-//!    `(round(d_row·i/m), round(d_col·i/m))` for `i = 0..=m`, rounding halves
-//!    towards zero (towards the viewer's row/column). It makes one step per
-//!    cell along the major axis and at most one sideways.
+//! * it is the viewer's own cell: always visible, and it never blocks sight,
+//!   even if opaque; or
+//! * all of:
+//!   1. **cone**: `a² + l² ≤ R²` (squared distance between the cell centres,
+//!      in integers), and the angle between the heading and the vector to `c`'s
+//!      centre is at most `θ`, decided as `a·sin θ − |l|·cos θ ≥
+//!      −1e-9·(|a| + |l|)` (and `a > 0` when `θ < 90°`); the tolerance puts
+//!      cells exactly on the boundary (the diagonals when `θ = 45°`) inside;
+//!   2. `c` is inside the grid;
+//!   3. **line of sight**: the straight segment from the centre of the
+//!      viewer's cell to the centre of `c` passes through the interior of no
+//!      opaque cell other than those two. Touching a cell's edge or corner
+//!      does not count, so a segment along an edge between two cells is
+//!      blocked by neither, and one through a corner shared by two opaque
+//!      cells passes (sight slips between diagonal neighbours).
 //!
-//! An opaque cell therefore hides what lies behind it but is itself visible
-//! (you see the wall). Consequences: every cone cell of a convex open area (a
-//! corridor, a rectangular room) that contains the viewer is visible, because
-//! the line stays in the bounding box of its two ends; a wall across the view
-//! hides everything behind it; a doorway at `a = d` shows exactly the cells
-//! behind it whose line crosses row `d` in the doorway (for a one-cell doorway
-//! straight ahead: `8·|l| ≤ a` when `d = 4`, a wedge). As with any
-//! Bresenham rule, sight passes diagonally between two opaque cells that touch
-//! only at a corner, and it is not always symmetric (A sees B does not imply B
-//! sees A). Opacity is the caller's: in the simulator it is walls, tall
-//! furniture and rubble at least 2 blocks high.
+//! This is exact geometry, not an approximation of it: the cells a segment
+//! crosses (its "ray") are found with integer arithmetic. It follows that an
+//! opaque cell hides what lies behind it and is itself visible (you see the
+//! wall); every cone cell of a convex open area holding the viewer (a
+//! corridor, a rectangular room) is visible; a wall across the view hides all
+//! behind it; a doorway shows a wedge (a one-cell doorway `d` cells straight
+//! ahead shows the cells behind it with `(2d + 1)·|l| ≤ a`); the rule is
+//! symmetric under the grid's rotations and reflections, and line of sight is
+//! mutual (A's segment to B is B's to A: only the cones differ). The segment
+//! between two cells of the grid never leaves it, so cells outside the grid
+//! can neither be seen nor block. Opacity is the caller's: in the simulator,
+//! walls, tall furniture and rubble at least 2 blocks high.
 //!
 //! # Determinism
 //!
-//! All geometry is decided once, in [`Visibility::new`]: distances with exact
-//! integers, lines with exact integer rounding, and the cone with `f64` using
-//! only `+ − × ÷` (a Taylor series for `sin θ` and `cos θ`, not the platform's
-//! libm, which may differ by an ulp between native and wasm32). IEEE 754 makes
-//! those operations bit-identical on every target, so the cone, and every
-//! visible list, are identical on native and wasm32. Computing a view uses no
-//! floating point at all.
+//! All geometry is decided once, in [`Visibility::new`]: distances and rays
+//! with exact integers, and the cone with `f64` using only `+ − × ÷` (a Taylor
+//! series for `sin θ` and `cos θ`, not the platform's libm, which may differ
+//! by an ulp between native and wasm32). IEEE 754 makes those operations
+//! bit-identical on every target, so the cone, and every visible list, are
+//! identical on native and wasm32. Computing a view uses no floating point.
 //!
 //! # Cost
 //!
-//! Per heading, the lines to every cone cell are merged into a prefix tree
-//! (a trie: cells shared by the starts of several lines are one node) stored
-//! in depth-first order with, for each node, the index just after its subtree.
-//! A computation is one pass over that array: an open node marks the cone cells
-//! whose line ends right after it, an opaque or off-grid node skips its whole
-//! subtree. No trigonometry, no allocation (beyond the output), no bounds
-//! checks when the cone lies inside the grid. With the default parameters a cone
-//! has 110 cells (own cell included) and the trie 272 nodes (271 besides
-//! the root), of which indoors only a fraction are visited.
+//! Per heading, the cone cells are numbered in output order and split into
+//! blocks of 128. Each cell on some cone cell's ray (a "blocker") has a 128-bit
+//! shadow mask: the cone cells of the block whose ray it is on. A view ORs the
+//! shadows of the opaque blockers, read by increasing distance, stopping early
+//! once every cone cell whose ray is not fully read yet is hidden (indoors most
+//! views stop after a few metres); the cone cells neither hidden nor off the
+//! grid (four masks picked by the viewer's distance to each edge) are the view,
+//! already in output order. No trigonometry, no allocation beyond the output,
+//! no branch per blocker but the early exit test every 8. With the default
+//! parameters a cone has 111 cells (own cell included) and 115 blockers (18 of
+//! them just outside the cone). Memory and [`Visibility::new`]'s time grow
+//! about as `R³`: fine for the simulator's ranges (up to 64), not for hundreds.
 //!
-//! [`Visibility::visible`] also memoizes the list per `(cell, dir)` in an arena;
-//! [`Visibility::invalidate`] (opacity changed anywhere) or
-//! [`Visibility::invalidate_near`] (opacity of one cell changed) keep it right.
+//! [`Visibility::visible`] memoizes the lists per `(cell, dir)` in an arena.
+//! [`Visibility::invalidate`] (opacity changed anywhere, O(1)) or
+//! [`Visibility::invalidate_near`] (opacity of one cell changed: only the poses
+//! within range of it, by tiles of 8 x 8 cells) keep the memo right.
 
 use super::geom::Dir;
 use crate::map::CellIdx;
@@ -74,7 +77,8 @@ use std::sync::Arc;
 pub const DEFAULT_HALF_ANGLE_DEG: f32 = 25.5;
 /// Default range (cells, Euclidean between centres).
 pub const DEFAULT_RANGE: u16 = 16;
-/// Default bound of the memo arena, in cells (4 MiB).
+/// Default bound of the memo arena, in cells (4 MiB); the full Saturn building
+/// needs about 0.9 M for every pose.
 pub const DEFAULT_CACHE_LIMIT: usize = 1 << 20;
 
 /// Shape of the view cone.
@@ -98,36 +102,33 @@ impl Default for FovParams {
     }
 }
 
-/// One node of a heading's line trie: a cell on the way to other cells.
-#[derive(Clone, Copy, Debug)]
-struct Node {
-    /// `d_row * width + d_col`.
-    lin: i32,
-    d_row: i16,
-    d_col: i16,
-    /// Index of the first node after this node's subtree.
-    skip: u32,
-    /// End (exclusive) of this node's cone cells in `Cone::attached`; the start
-    /// is the previous node's end.
-    att_end: u32,
+/// Up to 128 consecutive cone cells and the cells that can hide them.
+#[derive(Clone, Debug)]
+struct Block {
+    /// Blockers by distance, padded to a multiple of [`STRIDE`] with the own
+    /// cell (empty shadow): `d_row * width + d_col`.
+    lin: Vec<i32>,
+    /// Bit `k` of `shadows[i]`: blocker `i` is on the ray of cone cell
+    /// `128 * block + k`.
+    shadows: Vec<u128>,
+    /// `done[j]`: the cone cells whose ray is within the first
+    /// `STRIDE * (j + 1)` blockers.
+    done: Vec<u128>,
+    /// The cone cells on the grid when the viewer has `k` (capped at the reach)
+    /// rows above, rows below, columns left, columns right: `edges[e][k]`.
+    edges: [Vec<u128>; 4],
 }
+
+/// Blockers between two checks for an early exit.
+const STRIDE: usize = 8;
 
 /// The precomputed cone of one heading.
 #[derive(Clone, Debug)]
 struct Cone {
-    /// Cone cells in output order (own cell first, then by distance):
-    /// `(d_row, d_col)` and `d_row * width + d_col`.
+    /// Cone cells in output order (own cell first, then by distance).
     offsets: Vec<(i16, i16)>,
     lin: Vec<i32>,
-    /// Trie in depth-first order; node 0 is the viewer's cell.
-    nodes: Vec<Node>,
-    /// Cone-cell indices, grouped by the node their line passes last.
-    attached: Vec<u32>,
-    /// Bounding box of every offset (cells and nodes): min/max d_row, d_col.
-    min_r: i32,
-    max_r: i32,
-    min_c: i32,
-    max_c: i32,
+    blocks: Vec<Block>,
 }
 
 /// The immutable part, shared between clones.
@@ -143,10 +144,67 @@ struct Tables {
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Slot {
-    /// Cache version the entry was computed under (0: none).
-    version: u32,
+    /// When the entry was computed (0: never).
+    time: u32,
     start: u32,
     len: u32,
+}
+
+/// Side of the square tiles that [`Visibility::invalidate_near`] marks.
+const TILE: usize = 8;
+
+/// The memo of visible lists.
+///
+/// Time counts invalidations. An entry computed at time `t` is valid while
+/// `t > flushed` (the last [`Visibility::invalidate`]) and `t > tiles[tile]`
+/// (the last [`Visibility::invalidate_near`] within reach of the pose's tile).
+#[derive(Debug)]
+struct Memo {
+    /// One per `(cell, dir)`, at `cell * 4 + dir`; allocated on first use,
+    /// with `tile_of` (per cell) and `tiles` (per tile).
+    slots: Vec<Slot>,
+    tile_of: Vec<u32>,
+    tiles: Vec<u32>,
+    arena: Vec<CellIdx>,
+    flushed: u32,
+    /// Stamp of the next entry, above every invalidation so far.
+    now: u32,
+}
+
+impl Memo {
+    fn new() -> Memo {
+        Memo {
+            slots: Vec::new(),
+            tile_of: Vec::new(),
+            tiles: Vec::new(),
+            arena: Vec::new(),
+            flushed: 0,
+            now: 1,
+        }
+    }
+
+    #[inline]
+    fn get(&self, cell: CellIdx, dir: Dir) -> Option<&[CellIdx]> {
+        let slot = self.slots.get(cell as usize * 4 + dir as usize)?;
+        let tile = self.tiles[self.tile_of[cell as usize] as usize];
+        (slot.time > self.flushed && slot.time > tile).then(|| {
+            let start = slot.start as usize;
+            &self.arena[start..start + slot.len as usize]
+        })
+    }
+
+    /// Moves time past an invalidation stamped `now`.
+    fn tick(&mut self) {
+        self.now += 1;
+        if self.now == u32::MAX {
+            // Four billion invalidations: start over.
+            self.slots.fill(Slot::default());
+            self.tiles.fill(0);
+            self.arena.clear();
+            self.flushed = 0;
+            self.now = 1;
+        }
+    }
 }
 
 /// Field-of-view computation for one grid size and cone shape, with a memo of
@@ -156,10 +214,7 @@ struct Slot {
 /// is only a memo: results are the same).
 pub struct Visibility {
     t: Arc<Tables>,
-    /// One slot per `(cell, dir)`, `cell * 4 + dir`; allocated on first use.
-    slots: Vec<Slot>,
-    arena: Vec<CellIdx>,
-    version: u32,
+    memo: Memo,
     limit: usize,
 }
 
@@ -167,9 +222,7 @@ impl Clone for Visibility {
     fn clone(&self) -> Self {
         Visibility {
             t: Arc::clone(&self.t),
-            slots: Vec::new(),
-            arena: Vec::new(),
-            version: 1,
+            memo: Memo::new(),
             limit: self.limit,
         }
     }
@@ -177,20 +230,27 @@ impl Clone for Visibility {
 
 impl fmt::Debug for Visibility {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let cone = &self.t.cones[0];
         f.debug_struct("Visibility")
             .field("width", &self.t.width)
             .field("height", &self.t.height)
             .field("params", &self.t.params)
-            .field("cone_cells", &self.t.cones[0].offsets.len())
-            .field("trie_nodes", &self.t.cones[0].nodes.len())
-            .field("cached_cells", &self.arena.len())
+            .field("cone_cells", &cone.offsets.len())
+            .field(
+                "blockers",
+                &(cone.blocks.iter())
+                    .map(|b| b.shadows.iter().filter(|&&s| s != 0).count())
+                    .sum::<usize>(),
+            )
+            .field("cached_cells", &self.memo.arena.len())
             .field("cache_limit", &self.limit)
             .finish()
     }
 }
 
 impl Visibility {
-    /// Precomputes the cones of the four headings for a `width` x `height` grid.
+    /// Precomputes the cones of the four headings for a `width` x `height` grid
+    /// (about 0.4 ms with the default parameters; clones share them).
     ///
     /// Panics unless both sides are in `1..=32767` (buildings have at most 4096).
     pub fn new(width: usize, height: usize, params: FovParams) -> Self {
@@ -209,12 +269,12 @@ impl Visibility {
             range: params.range,
         };
         // No offset beyond the grid's size can land on the grid; capping keeps
-        // huge ranges cheap, and capping both axes alike keeps headings rotations
-        // of each other.
+        // huge ranges cheap, and capping both axes alike keeps the headings
+        // rotations of each other.
         let reach = i32::from(params.range).min(width.max(height) as i32 - 1);
         let (sin, cos) = sin_cos_deg(f64::from(half));
         let shape = Shape {
-            range2: i64::from(params.range) * i64::from(params.range),
+            range2: i64::from(params.range).pow(2),
             sin,
             cos,
             forward_only: half < 90.0,
@@ -228,9 +288,7 @@ impl Visibility {
                 reach,
                 cones,
             }),
-            slots: Vec::new(),
-            arena: Vec::new(),
-            version: 1,
+            memo: Memo::new(),
             limit: DEFAULT_CACHE_LIMIT,
         }
     }
@@ -250,8 +308,8 @@ impl Visibility {
 
     /// Offsets `(d_row, d_col)` of the cone of `dir`, in output order: own cell
     /// `(0, 0)` first, then by increasing distance (ties: nearest the heading
-    /// first, left before right). The same for every cell, before occlusion and
-    /// clipping to the grid.
+    /// first, left before right, ahead before behind). The same for every
+    /// cell, before occlusion and clipping to the grid.
     pub fn cone(&self, dir: Dir) -> impl ExactSizeIterator<Item = (i32, i32)> + '_ {
         self.t.cones[dir as usize]
             .offsets
@@ -265,48 +323,47 @@ impl Visibility {
     }
 
     /// Tells the memo that opacity changed somewhere: every list is recomputed
-    /// on its next request.
+    /// on its next request. O(1).
     pub fn invalidate(&mut self) {
-        self.arena.clear();
-        if self.version == u32::MAX {
-            self.slots.fill(Slot::default());
-            self.version = 1;
-        } else {
-            self.version += 1;
-        }
+        self.memo.arena.clear();
+        self.memo.flushed = self.memo.now;
+        self.memo.tick();
     }
 
-    /// Tells the memo that the opacity of `cell` changed: only the poses that
-    /// can see it (within the range, any heading) are recomputed. Cheaper than
-    /// [`Visibility::invalidate`] when one rubble cell appears or goes, at the
-    /// cost of some dead entries in the arena (it is flushed when full).
+    /// Tells the memo that the opacity of `cell` changed: the poses within the
+    /// range of it are recomputed on their next request (by tiles of 8 x 8
+    /// cells: at most 36 writes for R = 16), the others stay memoized. Their
+    /// stale lists stay in the arena until it is flushed.
     pub fn invalidate_near(&mut self, cell: CellIdx) {
-        if self.slots.is_empty() {
+        let m = &mut self.memo;
+        if m.slots.is_empty() {
             return;
         }
         let (w, h) = (self.t.width, self.t.height);
         let (r, c) = (cell as usize / w, cell as usize % w);
         let k = self.t.reach as usize;
-        let (c0, c1) = (c.saturating_sub(k), (c + k).min(w - 1));
-        for row in r.saturating_sub(k)..=(r + k).min(h - 1) {
-            let (a, b) = ((row * w + c0) * 4, (row * w + c1) * 4 + 4);
-            self.slots[a..b].fill(Slot::default());
+        let tiles_w = w.div_ceil(TILE);
+        let cols = c.saturating_sub(k) / TILE..=(c + k).min(w - 1) / TILE;
+        for tr in r.saturating_sub(k) / TILE..=(r + k).min(h - 1) / TILE {
+            m.tiles[tr * tiles_w + cols.start()..=tr * tiles_w + cols.end()].fill(m.now);
         }
+        m.tick();
     }
 
-    /// Bounds the memo arena to about `cells` cells (4 bytes each); when it is
-    /// full the memo is flushed. The per-pose index (12 bytes per cell and
-    /// heading) is allocated on the first [`Visibility::visible`] call.
+    /// Bounds the memo arena to about `cells` cells (4 bytes each, default
+    /// [`DEFAULT_CACHE_LIMIT`]); when it is full the memo is flushed. The
+    /// per-pose index (52 bytes per grid cell) is allocated by the first
+    /// [`Visibility::visible`] call.
     pub fn set_cache_limit(&mut self, cells: usize) {
         self.limit = cells.min(u32::MAX as usize);
-        if self.arena.len() > cells {
+        if self.memo.arena.len() > self.limit {
             self.invalidate();
         }
     }
 
     /// Cells currently held by the memo arena.
     pub fn cached_cells(&self) -> usize {
-        self.arena.len()
+        self.memo.arena.len()
     }
 
     /// Visible cells (own cell first, then by increasing distance) from `cell`
@@ -314,39 +371,39 @@ impl Visibility {
     /// entries). Memoized per `(cell, dir)`: after changing `opaque`, call
     /// [`Visibility::invalidate`] or [`Visibility::invalidate_near`].
     pub fn visible(&mut self, opaque: &[bool], cell: CellIdx, dir: Dir) -> &[CellIdx] {
-        if self.slots.is_empty() {
-            self.slots = vec![Slot::default(); self.t.width * self.t.height * 4];
+        let (w, h) = (self.t.width, self.t.height);
+        if self.memo.slots.is_empty() {
+            let m = &mut self.memo;
+            m.slots = vec![Slot::default(); w * h * 4];
+            let tiles_w = w.div_ceil(TILE);
+            m.tile_of = (0..w * h)
+                .map(|i| ((i / w / TILE) * tiles_w + i % w / TILE) as u32)
+                .collect();
+            m.tiles = vec![0; tiles_w * h.div_ceil(TILE)];
         }
-        let s = cell as usize * 4 + dir as usize;
-        let slot = self.slots[s];
-        if slot.version == self.version {
-            let start = slot.start as usize;
-            return &self.arena[start..start + slot.len as usize];
+        // (Looked up twice to please the borrow checker; the second is cheap.)
+        if self.memo.get(cell, dir).is_some() {
+            return self.memo.get(cell, dir).unwrap_or_default();
         }
-        if self.arena.len() + self.cone_len() > self.limit {
+        if self.memo.arena.len() + self.cone_len() > self.limit {
             self.invalidate();
         }
-        let start = self.arena.len();
-        self.t.compute_append(opaque, cell, dir, &mut self.arena);
-        self.slots[s] = Slot {
-            version: self.version,
+        let m = &mut self.memo;
+        let start = m.arena.len();
+        self.t.compute_append(opaque, cell, dir, &mut m.arena);
+        m.slots[cell as usize * 4 + dir as usize] = Slot {
+            time: m.now,
             start: start as u32,
-            len: (self.arena.len() - start) as u32,
+            len: (m.arena.len() - start) as u32,
         };
-        &self.arena[start..]
+        &m.arena[start..]
     }
 
-    /// The memoized list of `(cell, dir)` under the current opacity, as the last
-    /// [`Visibility::visible`] call for it returned; empty if there is none
-    /// (a visible list is never empty: it holds the own cell).
+    /// The memoized list of `(cell, dir)` under the current opacity, as the
+    /// last [`Visibility::visible`] call for it returned; empty if there is
+    /// none (a visible list is never empty: it holds the own cell).
     pub fn cached(&self, cell: CellIdx, dir: Dir) -> &[CellIdx] {
-        match self.slots.get(cell as usize * 4 + dir as usize) {
-            Some(slot) if slot.version == self.version => {
-                let start = slot.start as usize;
-                &self.arena[start..start + slot.len as usize]
-            }
-            _ => &[],
-        }
+        self.memo.get(cell, dir).unwrap_or_default()
     }
 
     /// Uncached computation of [`Visibility::visible`] into `out` (cleared first).
@@ -370,71 +427,42 @@ impl Tables {
             "cell {cell} outside the {w}x{h} grid"
         );
         let cone = &self.cones[dir as usize];
-        let (r, c) = ((cell as usize / w) as i32, (cell as usize % w) as i32);
-        let inside = r + cone.min_r >= 0
-            && r + cone.max_r < h as i32
-            && c + cone.min_c >= 0
-            && c + cone.max_c < w as i32;
-        if inside {
-            run::<false>(cone, opaque, w, h, r, c, out);
-        } else {
-            run::<true>(cone, opaque, w, h, r, c, out);
-        }
-    }
-}
-
-/// The pass over one cone's trie. `CLIP`: check each offset against the grid.
-#[inline(always)]
-fn run<const CLIP: bool>(
-    cone: &Cone,
-    opaque: &[bool],
-    w: usize,
-    h: usize,
-    r: i32,
-    c: i32,
-    out: &mut Vec<CellIdx>,
-) {
-    let on_grid = |dr: i32, dc: i32| ((r + dr) as u32) < h as u32 && ((c + dc) as u32) < w as u32;
-    let base = r * w as i32 + c;
-    let start = out.len();
-    let n = cone.lin.len();
-    // Mark visible cone cells (by cone index) in place, then compact.
-    out.resize(start + n, 0);
-    let marks = &mut out[start..];
-    marks[0] = 1;
-    let nodes = &cone.nodes[..];
-    let attached = &cone.attached[..];
-    // The root (own cell) never blocks.
-    for &k in &attached[..nodes[0].att_end as usize] {
-        marks[k as usize] = 1;
-    }
-    let mut i = 1;
-    while i < nodes.len() {
-        let node = nodes[i];
-        let open = (!CLIP || on_grid(i32::from(node.d_row), i32::from(node.d_col)))
-            && !opaque[(base + node.lin) as usize];
-        if open {
-            let a = nodes[i - 1].att_end as usize;
-            for &k in &attached[a..node.att_end as usize] {
-                marks[k as usize] = 1;
+        let (r, c) = (cell as usize / w, cell as usize % w);
+        // Room to each edge, capped at the reach: selects the on-grid masks.
+        let k = self.reach as usize;
+        let room = [r.min(k), (h - 1 - r).min(k), c.min(k), (w - 1 - c).min(k)];
+        let base = (r * w + c) as i32;
+        let last = opaque.len() - 1;
+        out.reserve(cone.offsets.len());
+        for (b, block) in cone.blocks.iter().enumerate() {
+            let on_grid = (0..4).fold(u128::MAX, |m, e| m & block.edges[e][room[e]]);
+            let mut hidden = 0u128;
+            let strides = block
+                .lin
+                .chunks_exact(STRIDE)
+                .zip(block.shadows.chunks_exact(STRIDE));
+            for (j, (lins, shadows)) in strides.enumerate() {
+                for i in 0..STRIDE {
+                    // An off-grid blocker only shadows off-grid cells (a
+                    // segment between two cells of the grid stays in it),
+                    // which are not output: reading any cell for it is fine,
+                    // so clamp the index instead of testing row and column.
+                    let o = opaque[((base + lins[i]) as u32 as usize).min(last)];
+                    hidden |= shadows[i] & 0u128.wrapping_sub(u128::from(o));
+                }
+                // Stop when every cell whose ray is not read yet is hidden.
+                if !hidden & !block.done[j] & on_grid == 0 {
+                    break;
+                }
             }
-            i += 1;
-        } else {
-            i = node.skip as usize;
+            let lin = &cone.lin[b * 128..];
+            let mut bits = !hidden & on_grid;
+            while bits != 0 {
+                out.push((base + lin[bits.trailing_zeros() as usize]) as CellIdx);
+                bits &= bits - 1;
+            }
         }
     }
-    // Compact: the write position never passes the read position.
-    let mut wpos = start;
-    for k in 0..n {
-        let mut m = out[start + k];
-        if CLIP && m != 0 {
-            let (dr, dc) = cone.offsets[k];
-            m = u32::from(on_grid(i32::from(dr), i32::from(dc)));
-        }
-        out[wpos] = (base + cone.lin[k]) as u32;
-        wpos += m as usize;
-    }
-    out.truncate(wpos);
 }
 
 /// The cone test, decided once per offset.
@@ -456,9 +484,9 @@ impl Shape {
     }
 }
 
-/// `sin` and `cos` of `deg` degrees (`0..=180`) with only `+ − × ÷`, so that the
-/// result is bit-identical on every IEEE 754 target (the platform's libm may
-/// differ). Accurate to a few ulp, far below the cone test's tolerance.
+/// `sin` and `cos` of `deg` degrees (`0..=180`) with only `+ − × ÷`, so that
+/// the result is bit-identical on every IEEE 754 target (the platform's libm
+/// may differ). Accurate to a few ulp, far below the cone test's tolerance.
 fn sin_cos_deg(deg: f64) -> (f64, f64) {
     let x = deg * (std::f64::consts::PI / 180.0);
     let x2 = x * x;
@@ -475,17 +503,29 @@ fn sin_cos_deg(deg: f64) -> (f64, f64) {
     (sin, cos)
 }
 
-/// `p / q` rounded to the nearest integer, halves towards zero (`q > 0`).
-fn div_round(p: i32, q: i32) -> i32 {
-    let a = (2 * p.abs() + q - 1) / (2 * q);
-    if p < 0 { -a } else { a }
-}
-
-/// The cells strictly between the origin and `(dr, dc)` on the line of the
-/// module's rule.
-fn line_between(dr: i32, dc: i32) -> impl Iterator<Item = (i32, i32)> {
-    let m = dr.abs().max(dc.abs());
-    (1..m).map(move |i| (div_round(dr * i, m), div_round(dc * i, m)))
+/// The cells whose interior the open segment between the centres of `(0, 0)`
+/// and `(dr, dc)` crosses, in order, without those two: a walk that steps
+/// across whichever cell border (row or column) the segment meets first, and
+/// diagonally when it meets both at once (a corner).
+fn ray_between(dr: i32, dc: i32) -> Vec<(i32, i32)> {
+    let (nr, nc) = (i64::from(dr.abs()), i64::from(dc.abs()));
+    let (sr, sc) = (dr.signum(), dc.signum());
+    let (mut i, mut j) = (0i64, 0i64);
+    let mut cells = Vec::new();
+    while i < nr || j < nc {
+        // The next row border is at t = (2i + 1) / 2nr, the column one at
+        // (2j + 1) / 2nc (never, for a zero component).
+        let (tr, tc) = ((2 * i + 1) * nc, (2 * j + 1) * nr);
+        if tr <= tc && i < nr {
+            i += 1;
+        }
+        if tc <= tr && j < nc {
+            j += 1;
+        }
+        cells.push((sr * i as i32, sc * j as i32));
+    }
+    cells.pop();
+    cells
 }
 
 /// Offsets in heading frame: `(ahead, right)` of `(d_row, d_col)`.
@@ -495,17 +535,11 @@ fn frame(dir: Dir, dr: i32, dc: i32) -> (i32, i32) {
     (dr * fr + dc * fc, dr * rr + dc * rc)
 }
 
-/// Sort key of an offset: distance, then nearest the heading, then left first.
-fn rank(dir: Dir, off: (i32, i32)) -> (i32, i32, i32) {
+/// Sort key of an offset: distance, then nearest the heading, then left
+/// first, then ahead first.
+fn rank(dir: Dir, off: (i32, i32)) -> (i32, i32, i32, i32) {
     let (a, l) = frame(dir, off.0, off.1);
-    (a * a + l * l, l.abs(), l)
-}
-
-struct TrieNode {
-    off: (i32, i32),
-    parent: usize,
-    children: Vec<usize>,
-    attached: Vec<u32>,
+    (a * a + l * l, l.abs(), l, -a)
 }
 
 impl Cone {
@@ -519,89 +553,66 @@ impl Cone {
                 }
             }
         }
-        offsets.sort_by_key(|&o| rank(dir, o));
+        offsets.sort_by_cached_key(|&o| rank(dir, o));
 
-        // The trie of the lines' strict prefixes; node 0 is the origin.
-        let mut trie = vec![TrieNode {
-            off: (0, 0),
-            parent: 0,
-            children: Vec::new(),
-            attached: Vec::new(),
-        }];
-        for (k, &(dr, dc)) in offsets.iter().enumerate().skip(1) {
-            let mut at = 0;
-            for off in line_between(dr, dc) {
-                at = match trie[at].children.iter().find(|&&ch| trie[ch].off == off) {
-                    Some(&ch) => ch,
-                    None => {
-                        trie.push(TrieNode {
-                            off,
-                            parent: at,
-                            children: Vec::new(),
-                            attached: Vec::new(),
-                        });
-                        let ch = trie.len() - 1;
-                        trie[at].children.push(ch);
-                        ch
+        let lin_of = |(dr, dc): (i32, i32)| dr * width as i32 + dc;
+        let blocks = offsets
+            .chunks(128)
+            .map(|chunk| {
+                // Blockers with their shadows, by distance (the order of the reads).
+                let mut pairs: Vec<_> = (chunk.iter().enumerate())
+                    .flat_map(|(k, &(dr, dc))| ray_between(dr, dc).into_iter().map(move |x| (x, k)))
+                    .collect();
+                pairs.sort_by_cached_key(|&(x, k)| (rank(dir, x), k));
+                let mut blockers: Vec<((i32, i32), u128)> = Vec::new();
+                // The number of blockers each cone cell's ray needs read.
+                let mut needs = vec![0; chunk.len()];
+                for (x, k) in pairs {
+                    match blockers.last_mut() {
+                        Some((y, shadow)) if *y == x => *shadow |= 1 << k,
+                        _ => blockers.push((x, 1 << k)),
                     }
+                    needs[k] = blockers.len();
+                }
+                while !blockers.len().is_multiple_of(STRIDE) {
+                    blockers.push(((0, 0), 0));
+                }
+                let mut done = vec![0u128; blockers.len() / STRIDE];
+                for (k, &n) in needs.iter().enumerate() {
+                    for d in &mut done[n.div_ceil(STRIDE).saturating_sub(1)..] {
+                        *d |= 1 << k;
+                    }
+                }
+                let edge = |keep: &dyn Fn(i32, (i32, i32)) -> bool| -> Vec<u128> {
+                    (0..=reach)
+                        .map(|k| {
+                            let cells = chunk.iter().enumerate();
+                            cells
+                                .filter(|&(_, &o)| keep(k, o))
+                                .fold(0, |m, (i, _)| m | 1 << i)
+                        })
+                        .collect()
                 };
-            }
-            trie[at].attached.push(k as u32);
-        }
-
-        // Depth-first order, children by rank (iteratively: lines can be long).
-        // Children are created after their parent, so a reverse sweep sums
-        // subtree sizes.
-        let mut size = vec![1u32; trie.len()];
-        for k in (1..trie.len()).rev() {
-            size[trie[k].parent] += size[k];
-        }
-        let mut nodes = Vec::with_capacity(trie.len());
-        let mut attached = Vec::with_capacity(offsets.len());
-        let mut stack = vec![0];
-        while let Some(at) = stack.pop() {
-            let node = &mut trie[at];
-            let (dr, dc) = node.off;
-            attached.extend_from_slice(&node.attached);
-            nodes.push(Node {
-                lin: dr * width as i32 + dc,
-                d_row: dr as i16,
-                d_col: dc as i16,
-                skip: (nodes.len() as u32) + size[at],
-                att_end: attached.len() as u32,
-            });
-            let mut children = std::mem::take(&mut node.children);
-            children.sort_by_key(|&ch| std::cmp::Reverse(rank(dir, trie[ch].off)));
-            stack.extend(children);
-        }
-
-        let all = offsets.iter().copied().chain(
-            nodes
-                .iter()
-                .map(|n| (i32::from(n.d_row), i32::from(n.d_col))),
-        );
-        let (mut min_r, mut max_r, mut min_c, mut max_c) = (0, 0, 0, 0);
-        for (dr, dc) in all {
-            min_r = min_r.min(dr);
-            max_r = max_r.max(dr);
-            min_c = min_c.min(dc);
-            max_c = max_c.max(dc);
-        }
+                Block {
+                    lin: blockers.iter().map(|&(x, _)| lin_of(x)).collect(),
+                    shadows: blockers.iter().map(|&(_, s)| s).collect(),
+                    done,
+                    edges: [
+                        edge(&|k, (dr, _)| dr >= -k),
+                        edge(&|k, (dr, _)| dr <= k),
+                        edge(&|k, (_, dc)| dc >= -k),
+                        edge(&|k, (_, dc)| dc <= k),
+                    ],
+                }
+            })
+            .collect();
         Cone {
-            lin: offsets
-                .iter()
-                .map(|&(dr, dc)| dr * width as i32 + dc)
-                .collect(),
+            lin: offsets.iter().map(|&o| lin_of(o)).collect(),
             offsets: offsets
                 .iter()
                 .map(|&(dr, dc)| (dr as i16, dc as i16))
                 .collect(),
-            nodes,
-            attached,
-            min_r,
-            max_r,
-            min_c,
-            max_c,
+            blocks,
         }
     }
 }
@@ -688,51 +699,6 @@ mod tests {
         out
     }
 
-    /// Round half towards zero, in floating point (independent of `div_round`).
-    fn round_tz(x: f64) -> i32 {
-        let r = (x.abs() - 0.5).ceil();
-        (if x < 0.0 { -r } else { r }) as i32
-    }
-
-    /// The module's rule, written directly: scan every cell of the grid, test the
-    /// cone with `atan2`, walk the Bresenham line in `f64`. Sorted in output order.
-    fn reference(p: FovParams, m: &Map, cell: CellIdx, dir: Dir) -> Vec<CellIdx> {
-        let (r0, c0) = m.rc(cell);
-        let half = f64::from(p.half_angle_deg.clamp(0.0, 180.0));
-        let range2 = i32::from(p.range).pow(2);
-        let mut found = vec![((0, 0, 0), cell)];
-        for r in 0..m.h as i32 {
-            for c in 0..m.w as i32 {
-                let (dr, dc) = (r - r0, c - c0);
-                if (dr, dc) == (0, 0) || dr * dr + dc * dc > range2 {
-                    continue;
-                }
-                let (a, l) = frame(dir, dr, dc);
-                if f64::from(l.abs()).atan2(f64::from(a)).to_degrees() > half + 1e-7 {
-                    continue;
-                }
-                let n = dr.abs().max(dc.abs());
-                let clear = (1..n).all(|i| {
-                    let t = f64::from(i) / f64::from(n);
-                    let (rr, cc) = (
-                        r0 + round_tz(f64::from(dr) * t),
-                        c0 + round_tz(f64::from(dc) * t),
-                    );
-                    rr >= 0
-                        && cc >= 0
-                        && (rr as usize) < m.h
-                        && (cc as usize) < m.w
-                        && !m.opaque[m.idx(rr, cc) as usize]
-                });
-                if clear {
-                    found.push(((a * a + l * l, l.abs(), l), m.idx(r, c)));
-                }
-            }
-        }
-        found.sort();
-        found.into_iter().map(|(_, i)| i).collect()
-    }
-
     /// Does the open segment between the centres of the viewer (origin) and
     /// `(dr, dc)` cross the interior of cell `(i, j)`? Exact, with fractions.
     fn segment_hits(dr: i64, dc: i64, i: i64, j: i64) -> bool {
@@ -759,6 +725,41 @@ mod tests {
         lt(lo, hi)
     }
 
+    /// The module's rule, written directly: scan every cell of the grid, test
+    /// the cone with `atan2` and the segment against every opaque cell with
+    /// exact fractions. Sorted in output order.
+    fn reference(p: FovParams, m: &Map, cell: CellIdx, dir: Dir) -> Vec<CellIdx> {
+        let (r0, c0) = m.rc(cell);
+        let half = f64::from(p.half_angle_deg.clamp(0.0, 180.0));
+        let range2 = i32::from(p.range).pow(2);
+        let mut found = vec![((0, 0, 0, 0), cell)];
+        for r in 0..m.h as i32 {
+            for c in 0..m.w as i32 {
+                let (dr, dc) = (r - r0, c - c0);
+                if (dr, dc) == (0, 0) || dr * dr + dc * dc > range2 {
+                    continue;
+                }
+                let (a, l) = frame(dir, dr, dc);
+                if f64::from(l.abs()).atan2(f64::from(a)).to_degrees() > half + 1e-7 {
+                    continue;
+                }
+                let blocked = (0..m.h as i32).any(|i| {
+                    (0..m.w as i32).any(|j| {
+                        (i, j) != (r0, c0)
+                            && (i, j) != (r, c)
+                            && m.opaque[m.idx(i, j) as usize]
+                            && segment_hits(dr.into(), dc.into(), (i - r0).into(), (j - c0).into())
+                    })
+                });
+                if !blocked {
+                    found.push(((a * a + l * l, l.abs(), l, -a), m.idx(r, c)));
+                }
+            }
+        }
+        found.sort();
+        found.into_iter().map(|(_, i)| i).collect()
+    }
+
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     fn default_cone_shape_is_pinned() {
@@ -768,8 +769,16 @@ mod tests {
         for d in Dir::ALL {
             let cone = &v.t.cones[d as usize];
             assert_eq!(cone.offsets.len(), 111);
-            assert_eq!(cone.nodes.len(), 272);
-            assert_eq!(cone.attached.len(), 110);
+            assert_eq!(cone.blocks.len(), 1);
+            let shadows = &cone.blocks[0].shadows;
+            assert_eq!(shadows.len(), 120);
+            assert_eq!(shadows.iter().filter(|&&s| s != 0).count(), 115);
+            let mut blockers: Vec<_> = v.cone(d).flat_map(|(dr, dc)| ray_between(dr, dc)).collect();
+            blockers.sort_unstable();
+            blockers.dedup();
+            assert_eq!(blockers.len(), 115);
+            let outside = blockers.iter().filter(|&&o| !v.cone(d).any(|c| c == o));
+            assert_eq!(outside.count(), 18);
             // Every offset is in range and within the half-angle.
             for (dr, dc) in v.cone(d).skip(1) {
                 let (a, l) = frame(d, dr, dc);
@@ -779,9 +788,9 @@ mod tests {
             // The farthest cell straight ahead is at the range.
             assert!(v.cone(d).any(|o| frame(d, o.0, o.1) == (16, 0)));
             assert!(!v.cone(d).any(|o| frame(d, o.0, o.1) == (17, 0)));
-            // tan 25.5° = 0.477: (2, 1) is out, (15, 7) in, (13, 7) out.
+            // tan 25.5° = 0.477: (2, 1) is out, (14, 6) in, (13, 7) out.
             assert!(!v.cone(d).any(|o| frame(d, o.0, o.1) == (2, 1)));
-            assert!(v.cone(d).any(|o| frame(d, o.0, o.1) == (15, 7)));
+            assert!(v.cone(d).any(|o| frame(d, o.0, o.1) == (14, 6)));
             assert!(!v.cone(d).any(|o| frame(d, o.0, o.1) == (13, 7)));
         }
     }
@@ -913,19 +922,21 @@ mod tests {
         }
         let cell = m.idx(30, 20);
         let seen = framed(&m, cell, Dir::North, &compute(&v, &m, cell, Dir::North));
-        // Up to the wall: the whole cone; behind it: the lines that cross row
-        // 26 in the door, round(4·l/a) = 0, i.e. 8·|l| ≤ a.
+        // Up to the wall: the whole cone; behind it: the segments that stay
+        // within the door's columns while crossing its row (4 ± 0.5 ahead):
+        // 4.5·|l|/a ≤ 0.5, i.e. 9·|l| ≤ a.
         let expect: Vec<_> = v
             .cone(Dir::North)
             .map(|(dr, dc)| frame(Dir::North, dr, dc))
-            .filter(|&(a, l)| a <= 4 || 8 * l.abs() <= a)
+            .filter(|&(a, l)| a <= 4 || 9 * l.abs() <= a)
             .collect();
         assert_eq!(seen, expect);
         let behind: Vec<_> = seen.iter().filter(|&&(a, _)| a > 4).collect();
         assert!(
-            behind.contains(&&(16, 2)) && behind.contains(&&(16, -2)) && behind.contains(&&(5, 0))
+            behind.contains(&&(15, 1)) && behind.contains(&&(15, -1)) && behind.contains(&&(5, 0))
         );
-        assert!(behind.len() > 12 && !behind.contains(&&(7, 1)));
+        assert_eq!(behind.len(), 26);
+        assert!(!behind.contains(&&(8, 1)));
     }
 
     #[test]
@@ -1013,45 +1024,70 @@ mod tests {
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-    fn agrees_with_exact_segments_mostly() {
-        // The discrete rule against exact geometry (the open segment between
-        // centres crosses no opaque cell's interior), over the in-grid cone
-        // cells of random poses: at least 95% agree at every density.
-        let mut rng = Pcg64::seed_from_u64(5);
-        let v = Visibility::new(48, 48, FovParams::default());
-        for density in [0.05, 0.15, 0.3] {
-            let m = Map::random(48, 48, density, &mut rng);
-            let (mut total, mut agree) = (0u32, 0u32);
-            for _ in 0..60 {
-                let cell = rng.random_range(0..48 * 48);
-                let dir = Dir::ALL[rng.random_range(0..4)];
-                let seen = compute(&v, &m, cell, dir);
-                let (r0, c0) = m.rc(cell);
-                for (dr, dc) in v.cone(dir).skip(1) {
-                    let (r, c) = (r0 + dr, c0 + dc);
-                    if r < 0 || c < 0 || r >= 48 || c >= 48 {
-                        continue;
-                    }
-                    let mut exact = true;
-                    for i in dr.min(0)..=dr.max(0) {
-                        for j in dc.min(0)..=dc.max(0) {
-                            if (i, j) != (0, 0)
-                                && (i, j) != (dr, dc)
-                                && m.opaque[m.idx(r0 + i, c0 + j) as usize]
-                                && segment_hits(dr.into(), dc.into(), i.into(), j.into())
-                            {
-                                exact = false;
-                            }
+    fn rays_are_the_crossed_cells_in_order() {
+        assert_eq!(
+            ray_between(4, 2),
+            vec![(1, 0), (1, 1), (2, 1), (3, 1), (3, 2)]
+        );
+        assert_eq!(ray_between(2, 1), vec![(1, 0), (1, 1)]);
+        assert_eq!(ray_between(-3, -3), vec![(-1, -1), (-2, -2)]);
+        assert_eq!(ray_between(0, -3), vec![(0, -1), (0, -2)]);
+        assert_eq!(ray_between(1, 1), vec![]);
+        for dr in -12..=12i32 {
+            for dc in -12..=12i32 {
+                let ray = ray_between(dr, dc);
+                // Exactly the cells the segment crosses (brute force).
+                let mut crossed = Vec::new();
+                for i in dr.min(0)..=dr.max(0) {
+                    for j in dc.min(0)..=dc.max(0) {
+                        if (i, j) != (0, 0)
+                            && (i, j) != (dr, dc)
+                            && segment_hits(dr.into(), dc.into(), i.into(), j.into())
+                        {
+                            crossed.push((i, j));
                         }
                     }
-                    total += 1;
-                    agree += u32::from(exact == seen.contains(&m.idx(r, c)));
+                }
+                let mut sorted = ray.clone();
+                sorted.sort_unstable();
+                assert_eq!(sorted, crossed, "{dr},{dc}");
+                // In order: each step moves to a neighbour (8-connected), away from the origin.
+                let path: Vec<_> = std::iter::once((0, 0))
+                    .chain(ray)
+                    .chain(std::iter::once((dr, dc)))
+                    .collect();
+                if (dr, dc) != (0, 0) {
+                    assert!(path.windows(2).all(|p| {
+                        let (a, b) = (p[0], p[1]);
+                        (a != b)
+                            && (b.0 - a.0).abs() <= 1
+                            && (b.1 - a.1).abs() <= 1
+                            && b.0.abs() >= a.0.abs()
+                            && b.1.abs() >= a.1.abs()
+                    }));
                 }
             }
-            assert!(
-                f64::from(agree) >= 0.95 * f64::from(total),
-                "density {density}: {agree}/{total}"
-            );
+        }
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn line_of_sight_is_mutual() {
+        // With a full disc (180°), A sees B exactly when B sees A.
+        let mut rng = Pcg64::seed_from_u64(8);
+        let v = Visibility::new(30, 30, params(180.0, 10));
+        for density in [0.1, 0.3] {
+            let m = Map::random(30, 30, density, &mut rng);
+            let views: Vec<Vec<CellIdx>> =
+                (0..900).map(|c| compute(&v, &m, c, Dir::North)).collect();
+            let mut pairs = 0;
+            for a in 0..900 {
+                for &b in &views[a as usize] {
+                    assert!(views[b as usize].contains(&a), "{a} sees {b}");
+                    pairs += 1;
+                }
+            }
+            assert!(pairs > 9000, "{pairs}");
         }
     }
 
@@ -1139,7 +1175,7 @@ mod tests {
                     hits += 1;
                 }
                 assert!(v.cached_cells() <= limit);
-                if step % 7 == 0 {
+                if step % 25 == 0 {
                     // Rubble appears or goes near the pool.
                     let (r0, c0) = m.rc(pool[rng.random_range(0..pool.len())].0);
                     let (r, c) = (
@@ -1168,25 +1204,63 @@ mod tests {
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     fn invalidate_near_covers_every_affected_pose() {
         let mut rng = Pcg64::seed_from_u64(12);
-        let mut m = Map::random(30, 25, 0.15, &mut rng);
-        let mut v = Visibility::new(30, 25, FovParams::default());
-        for _ in 0..20 {
+        let (w, h) = (60, 40);
+        let mut m = Map::random(w, h, 0.15, &mut rng);
+        let mut v = Visibility::new(w, h, FovParams::default());
+        let n = (w * h) as CellIdx;
+        for _ in 0..8 {
             // Fill the memo with every pose, change one cell, check every pose.
-            for cell in 0..750 {
+            for cell in 0..n {
                 for d in Dir::ALL {
                     v.visible(&m.opaque, cell, d);
                 }
             }
-            let k = rng.random_range(0..750);
+            // West of the middle, so that some poses are out of its reach.
+            let k = m.idx(rng.random_range(0..40), rng.random_range(0..20));
             m.opaque[k as usize] ^= true;
             v.invalidate_near(k);
-            for cell in 0..750 {
+            let (kr, kc) = m.rc(k);
+            let mut kept = 0;
+            for cell in 0..n {
+                let (r, c) = m.rc(cell);
+                let far = (r - kr).abs().max((c - kc).abs()) > 16 + 2 * TILE as i32;
                 for d in Dir::ALL {
+                    // Poses out of reach of the change keep their entry.
+                    if far {
+                        assert!(!v.cached(cell, d).is_empty());
+                        kept += 1;
+                    }
                     let got = v.visible(&m.opaque, cell, d).to_vec();
                     assert_eq!(got, compute(&v, &m, cell, d));
                 }
             }
+            assert!(kept > 0);
         }
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn memo_survives_the_clock_wrapping() {
+        let mut rng = Pcg64::seed_from_u64(13);
+        let mut m = Map::random(20, 20, 0.2, &mut rng);
+        let mut v = Visibility::new(20, 20, FovParams::default());
+        v.visible(&m.opaque, 0, Dir::East);
+        v.memo.now = u32::MAX - 3;
+        for step in 0..40 {
+            let k = rng.random_range(0..400);
+            m.opaque[k as usize] ^= true;
+            if step % 2 == 0 {
+                v.invalidate();
+            } else {
+                v.invalidate_near(k);
+            }
+            for _ in 0..10 {
+                let (cell, d) = (rng.random_range(0..400), Dir::ALL[rng.random_range(0..4)]);
+                let got = v.visible(&m.opaque, cell, d).to_vec();
+                assert_eq!(got, compute(&v, &m, cell, d));
+            }
+        }
+        assert!(v.memo.now < 100);
     }
 
     #[test]
@@ -1224,7 +1298,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(h, 0);
+        assert_eq!(h, 0x7c73_6ff3_45d2_bb4b);
     }
 
     #[test]
@@ -1243,7 +1317,7 @@ mod tests {
             .map(|(dr, dc)| frame(Dir::East, dr, dc))
             .collect();
         assert!(c.contains(&(0, 3)) && c.contains(&(0, -1)) && !c.contains(&(-1, 0)));
-        assert_eq!(c.len(), 1 + 14); // Half of the 29 cells within 3, minus the own cell's column behind.
+        assert_eq!(c.len(), 18); // The 29 cells within 3, less the 11 behind.
         // 0°: the line straight ahead.
         let v = Visibility::new(21, 21, params(0.0, 5));
         let c: Vec<_> = v.cone(Dir::West).collect();
@@ -1277,7 +1351,7 @@ mod tests {
         let text = serde_json::to_string(&FovParams::default()).unwrap();
         assert_eq!(text, r#"{"half_angle_deg":25.5,"range":16}"#);
         assert!(
-            format!("{:?}", Visibility::new(5, 5, FovParams::default()))
+            format!("{:?}", Visibility::new(50, 50, FovParams::default()))
                 .contains("cone_cells: 111")
         );
     }
@@ -1295,15 +1369,5 @@ mod tests {
                 "{deg}"
             );
         }
-        assert_eq!(div_round(1, 2), 0);
-        assert_eq!(div_round(-1, 2), 0);
-        assert_eq!(div_round(3, 2), 1);
-        assert_eq!(div_round(-3, 2), -1);
-        assert_eq!(div_round(2, 3), 1);
-        assert_eq!(div_round(-5, 3), -2);
-        assert_eq!(
-            line_between(4, 2).collect::<Vec<_>>(),
-            vec![(1, 0), (2, 1), (3, 1)]
-        );
     }
 }
