@@ -1,6 +1,8 @@
 //! `usar`: the project's one command line.
 
+mod bench;
 mod import;
+mod render;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -25,6 +27,25 @@ enum Command {
         #[command(subcommand)]
         command: MapsCommand,
     },
+    /// Throughput benchmarks (one core; build with --release).
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum BenchCommand {
+    /// Grid simulator: joint steps per second with and without observations.
+    Grid {
+        #[arg(long, default_value = "saturn-a")]
+        mission: String,
+        /// Seconds to run each of the three measurements.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -40,6 +61,20 @@ enum MapsCommand {
     Stats {
         #[arg(long)]
         json: bool,
+    },
+    /// Draw a mission map (walls, furniture, rooms, rubble, victims, zones, plates) as a PNG.
+    Render {
+        /// Mission id (saturn-a, saturn-b, saturn-c, saturn-d, training).
+        mission: String,
+        /// Region id from maps/regions.json (full, top-left, left, middle, right).
+        #[arg(long, default_value = "full")]
+        region: String,
+        /// Pixels per 1 m cell.
+        #[arg(long, default_value_t = render::DEFAULT_SCALE)]
+        scale: u32,
+        /// Output PNG file.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -71,29 +106,90 @@ fn run(cli: Cli) -> Result<()> {
                     }
                 }
             }
+            MapsCommand::Render {
+                mission,
+                region,
+                scale,
+                out,
+            } => {
+                let (w, h) = render::run(&Catalog::builtin(), &mission, &region, scale, &out)
+                    .with_context(|| format!("rendering {mission} on region {region}"))?;
+                println!("wrote {} ({w}x{h} px)", out.display());
+            }
+        },
+        Command::Bench { command } => match command {
+            BenchCommand::Grid {
+                mission,
+                seconds,
+                json,
+            } => {
+                let r = bench::grid(&mission, seconds)?;
+                if json {
+                    println!("{}", serde_json::to_string(&r)?);
+                } else {
+                    println!(
+                        "grid {}: {:.0} steps/s (compact obs), {:.0} (dense obs), {:.0} (no obs)",
+                        r.mission,
+                        r.steps_per_sec,
+                        r.steps_per_sec_dense_obs,
+                        r.steps_per_sec_no_obs
+                    );
+                }
+            }
         },
     }
     Ok(())
 }
 
-fn maps_stats(catalog: &Catalog) -> Vec<serde_json::Value> {
+/// One line of `usar maps stats`; the JSON keys come out in field order.
+#[derive(serde::Serialize, Debug)]
+struct MissionStats {
+    mission: &'static str,
+    width: usize,
+    height: usize,
+    rooms: usize,
+    victims: VictimCounts,
+    rubble_blocks: u32,
+    threat_plates: usize,
+    signal_plates: usize,
+    evacuation_zones: usize,
+}
+
+#[derive(serde::Serialize, Debug)]
+struct VictimCounts {
+    #[serde(rename = "A")]
+    a: usize,
+    #[serde(rename = "B")]
+    b: usize,
+    #[serde(rename = "C")]
+    c: usize,
+}
+
+/// Without `--json`, each mission's line is its JSON object.
+impl std::fmt::Display for MissionStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&serde_json::to_string(self).map_err(|_| std::fmt::Error)?)
+    }
+}
+
+fn maps_stats(catalog: &Catalog) -> Vec<MissionStats> {
     MISSION_IDS
         .iter()
-        .map(|id| {
+        .map(|&id| {
             let m = catalog.mission(id).expect("builtin mission");
             let b = &catalog.building;
             let [a, bb, c] = m.victim_counts();
-            serde_json::json!({
-                "mission": id,
-                "width": b.width,
-                "height": b.height,
-                "rooms": b.rooms(),
-                "victims": {"A": a, "B": bb, "C": c},
-                "rubble_blocks": m.rubble_blocks(),
-                "threat_plates": m.threat_plates.len(),
-                "signal_plates": m.signal_plates.len(),
-                "evacuation_zones": b.zones.len(),
-            })
+            MissionStats {
+                mission: id,
+                width: b.width,
+                height: b.height,
+                rooms: b.rooms(),
+                victims: VictimCounts { a, b: bb, c },
+                rubble_blocks: m.rubble_blocks(),
+                threat_plates: m.threat_plates.len(),
+                signal_plates: m.signal_plates.len(),
+                evacuation_zones: b.zones.len(),
+            }
         })
         .collect()
 }
