@@ -3,6 +3,7 @@
 mod bench;
 mod import;
 mod render;
+mod replay;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -31,6 +32,12 @@ enum Command {
     Bench {
         #[command(subcommand)]
         command: BenchCommand,
+    },
+    /// Re-simulate a session log and check it reproduces its final state
+    /// (exit 1: unreadable or malformed, 2: divergence).
+    Replay {
+        /// The session log (JSON Lines, docs/session-log.md).
+        log: PathBuf,
     },
 }
 
@@ -137,6 +144,12 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         },
+        Command::Replay { log } => {
+            let code = replay::run(&log);
+            if code != 0 {
+                std::process::exit(code);
+            }
+        }
     }
     Ok(())
 }

@@ -52,8 +52,18 @@ pub struct Scenario {
 }
 
 impl Catalog {
-    /// The maps committed in `maps/`.
+    /// The maps committed in `maps/` (a copy of [`Catalog::shared`]).
     pub fn builtin() -> Catalog {
+        Catalog::shared().clone()
+    }
+
+    /// The maps committed in `maps/`, parsed once per process.
+    pub fn shared() -> &'static Catalog {
+        static CATALOG: std::sync::OnceLock<Catalog> = std::sync::OnceLock::new();
+        CATALOG.get_or_init(Catalog::parse_builtin)
+    }
+
+    fn parse_builtin() -> Catalog {
         Catalog::from_texts(
             ("maps/saturn/building.json", BUILDING),
             MISSIONS

@@ -7,6 +7,7 @@
 
 pub mod catalog;
 pub mod grid;
+pub mod log;
 pub mod map;
 pub mod region;
 pub mod seed;

@@ -10,8 +10,11 @@ use serde::{Deserialize, Serialize};
 pub enum Action {
     #[default]
     Still = 0,
+    #[serde(rename = "forward_1")]
     Forward1 = 1,
+    #[serde(rename = "forward_2")]
     Forward2 = 2,
+    #[serde(rename = "forward_3")]
     Forward3 = 3,
     TurnLeft = 4,
     TurnRight = 5,
@@ -162,6 +165,8 @@ pub enum Refusal {
 }
 
 /// Something that happened, with the step, the acting agent and the cell.
+/// `step` is the number of the step during which it happened (the first step
+/// of an episode is 1), the same for every event of one `GridSim::step` call.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     pub step: u32,
@@ -197,6 +202,7 @@ pub enum EventKind {
     VictimDropped {
         victim: u16,
         victim_type: VictimType,
+        stabilized: bool,
     },
     VictimEvacuated {
         victim: u16,

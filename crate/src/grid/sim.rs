@@ -120,6 +120,8 @@ pub struct GridSim {
     perturbation_done: Vec<bool>,
     visibility: Visibility,
     events: Vec<Event>,
+    /// The step number events of the current `step` call carry.
+    event_step: u32,
 }
 
 const NONE16: u16 = u16::MAX;
@@ -128,7 +130,7 @@ const NONE8: u8 = u8::MAX;
 impl GridSim {
     /// A simulator for `config` on the built-in maps, reset with `seed`.
     pub fn new(config: GridConfig, seed: u64) -> Result<GridSim, ConfigError> {
-        let scenario = Catalog::builtin().scenario(&config.mission, &config.region)?;
+        let scenario = Catalog::shared().scenario(&config.mission, &config.region)?;
         GridSim::with_scenario(scenario, config, seed)
     }
 
@@ -170,6 +172,7 @@ impl GridSim {
             signal_at: vec![NONE16; n],
             perturbation_done: Vec::new(),
             events: Vec::new(),
+            event_step: 0,
             seeds: EpisodeSeeds::from_parent(seed),
             rng: rng(0),
             base: scenario,
@@ -535,6 +538,7 @@ impl GridSim {
     /// Advances one step. After the episode ended this only reports `done`.
     pub fn step(&mut self, inputs: &[AgentInput; N_AGENTS]) -> StepOutcome {
         self.events.clear();
+        self.event_step = self.step + 1;
         let mut out = StepOutcome::default();
         if self.phase == Phase::Ended {
             out.done = true;
@@ -576,7 +580,7 @@ impl GridSim {
 
     fn push(&mut self, agent: Option<usize>, cell: CellIdx, kind: EventKind) {
         self.events.push(Event {
-            step: self.step,
+            step: self.event_step,
             agent: agent.map(|a| a as u8),
             cell,
             kind,
@@ -846,6 +850,17 @@ impl GridSim {
             }
             if self.victims[v as usize].state != VictimState::Stabilized {
                 // A relocated, unstabilized regular victim cannot be scored.
+                self.push(
+                    Some(i),
+                    f,
+                    EventKind::VictimEvacuated {
+                        victim: v,
+                        victim_type: vt,
+                        zone,
+                        success: false,
+                        points: 0,
+                    },
+                );
                 return self.refuse(i, Action::Toggle, Refusal::Nothing);
             }
             let points = self.points(vt);
@@ -1015,12 +1030,14 @@ impl GridSim {
         victim.cell = Some(cell);
         victim.carried_by = None;
         let vt = victim.victim_type;
+        let stabilized = victim.state == VictimState::Stabilized;
         self.push(
             Some(i),
             cell,
             EventKind::VictimDropped {
                 victim: v,
                 victim_type: vt,
+                stabilized,
             },
         );
     }
@@ -1081,8 +1098,9 @@ impl GridSim {
         self.refuse(i, Action::ForcedDrop, Refusal::Nothing)
     }
 
-    /// A 64-bit digest of the whole dynamic state (FNV-1a), equal on every target
-    /// for equal states; used to check determinism and replays.
+    /// A 64-bit digest of the whole dynamic state (FNV-1a) including the
+    /// generator's position, equal on every target for equal states; used to
+    /// check determinism and replays.
     pub fn state_hash(&self) -> u64 {
         let mut h = Fnv::new();
         h.u32(self.step);
@@ -1104,6 +1122,20 @@ impl GridSim {
             h.u32(t);
         }
         h.u32(self.blackout as u32);
+        h.u32(self.phase as u32);
+        h.bytes(&self.zone_type);
+        for v in &self.victims {
+            h.u32(v.pickup_rewarded as u32);
+        }
+        for a in &self.agents {
+            h.u32(a.triage_toggles);
+            h.u32(a.triage_target.map_or(u32::MAX, u32::from));
+        }
+        for &p in &self.perturbation_done {
+            h.u32(p as u32);
+        }
+        // The generator's position, without advancing it.
+        h.bytes(&rand::Rng::next_u64(&mut self.rng.clone()).to_le_bytes());
         h.finish()
     }
 }

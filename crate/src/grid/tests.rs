@@ -616,7 +616,7 @@ fn golden_episode_is_identical_on_every_target() {
     assert_eq!(format!("{:016x}", s.state_hash()), GOLDEN_HASH);
 }
 
-const GOLDEN_HASH: &str = "71fc1ae300771663";
+const GOLDEN_HASH: &str = "aa2bb4238f48cc2a";
 
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
