@@ -1,6 +1,7 @@
 //! `usar`: the project's one command line.
 
 mod bench;
+mod cmd_graph;
 mod import;
 mod render;
 mod replay;
@@ -28,6 +29,11 @@ enum Command {
         #[command(subcommand)]
         command: MapsCommand,
     },
+    /// The room-graph environment: statistics and baselines.
+    Graph {
+        #[command(subcommand)]
+        command: cmd_graph::GraphCommand,
+    },
     /// Throughput benchmarks (one core; build with --release).
     Bench {
         #[command(subcommand)]
@@ -43,6 +49,8 @@ enum Command {
 
 #[derive(Subcommand, Debug)]
 enum BenchCommand {
+    /// Graph simulator: joint steps per second with observations and masks.
+    Graph(cmd_graph::BenchGraphArgs),
     /// Grid simulator: joint steps per second with and without observations.
     Grid {
         #[arg(long, default_value = "saturn-a")]
@@ -124,7 +132,9 @@ fn run(cli: Cli) -> Result<()> {
                 println!("wrote {} ({w}x{h} px)", out.display());
             }
         },
+        Command::Graph { command } => cmd_graph::run(command)?,
         Command::Bench { command } => match command {
+            BenchCommand::Graph(args) => cmd_graph::bench_cli(&args)?,
             BenchCommand::Grid {
                 mission,
                 seconds,

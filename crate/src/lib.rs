@@ -6,6 +6,7 @@
 //! `ARCHITECTURE.md` at the repository root for the invariants this crate keeps.
 
 pub mod catalog;
+pub mod graph;
 pub mod grid;
 pub mod log;
 pub mod map;

@@ -1,0 +1,303 @@
+//! `usar graph …` (the room-graph environment: statistics, baselines) and
+//! `usar bench graph` (its throughput on one core).
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand, ValueEnum};
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use usar_core::catalog::Catalog;
+use usar_core::graph::policy::{
+    self, Evaluation, GreedyPolicy, Knowledge, RandomPolicy, TeamPolicy,
+};
+use usar_core::graph::{
+    BuildOptions, DEFAULT_MISSION, EnvConfig, GRAPH_REGIONS, GraphEnv, GraphMap, GraphStats,
+    Randomize, RubbleCount, VecEnv,
+};
+
+#[derive(Subcommand, Debug)]
+pub enum GraphCommand {
+    /// Nodes, edges, victims, rubble and M1 maximum of each region's graph
+    /// (a JSON array with --json).
+    Stats {
+        #[command(flatten)]
+        map: MapArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Mean M1 ± 95% CI of the random and greedy baseline teams per region.
+    Baselines {
+        #[command(flatten)]
+        map: MapArgs,
+        #[arg(long, default_value_t = 100)]
+        episodes: u32,
+        /// Parent seed: episode k uses child_seed(seed, k).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, value_enum, default_value_t = RandomizeArg::Contents)]
+        randomize: RandomizeArg,
+        /// Every role may pick up and evacuate.
+        #[arg(long)]
+        all_roles_carry: bool,
+        /// Episode length in steps.
+        #[arg(long, default_value_t = 400)]
+        max_steps: u32,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// How the graph is built (see docs/graph.md).
+#[derive(Args, Debug, Clone)]
+pub struct MapArgs {
+    /// Mission id (saturn-a, saturn-b, saturn-c, saturn-d, training).
+    #[arg(long, default_value = DEFAULT_MISSION)]
+    pub mission: String,
+    /// Regions (default: left, middle, right, full).
+    #[arg(long, value_delimiter = ',')]
+    pub regions: Vec<String>,
+    /// Cut hallways into segments of at most about this many metres.
+    #[arg(long)]
+    pub segment_m: Option<u32>,
+    /// Evacuation zones as nodes of their own.
+    #[arg(long)]
+    pub zones_as_nodes: bool,
+    #[arg(long, value_enum, default_value_t = RubbleArg::Separating)]
+    pub rubble: RubbleArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RubbleArg {
+    Separating,
+    Piles,
+    Blocks,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RandomizeArg {
+    Fixed,
+    Victims,
+    Contents,
+}
+
+impl MapArgs {
+    fn options(&self) -> BuildOptions {
+        BuildOptions {
+            zones_as_nodes: self.zones_as_nodes,
+            hallway_segment_m: self.segment_m,
+            rubble: match self.rubble {
+                RubbleArg::Separating => RubbleCount::Separating,
+                RubbleArg::Piles => RubbleCount::Piles,
+                RubbleArg::Blocks => RubbleCount::Blocks,
+            },
+        }
+    }
+
+    fn regions(&self) -> Vec<String> {
+        if self.regions.is_empty() {
+            GRAPH_REGIONS.iter().map(|s| s.to_string()).collect()
+        } else {
+            self.regions.clone()
+        }
+    }
+
+    fn maps(&self, catalog: &Catalog) -> Result<Vec<Arc<GraphMap>>> {
+        self.regions()
+            .iter()
+            .map(|r| {
+                GraphMap::build(catalog, &self.mission, r, &self.options())
+                    .map(Arc::new)
+                    .with_context(|| {
+                        format!("building the graph of {} on region {r}", self.mission)
+                    })
+            })
+            .collect()
+    }
+}
+
+pub fn run(cmd: GraphCommand) -> Result<()> {
+    let catalog = Catalog::builtin();
+    match cmd {
+        GraphCommand::Stats { map, json } => {
+            let stats: Vec<GraphStats> = map.maps(&catalog)?.iter().map(|m| m.stats()).collect();
+            if json {
+                println!("{}", serde_json::to_string(&stats)?);
+            } else {
+                for s in &stats {
+                    println!("{}", serde_json::to_string(s)?);
+                }
+            }
+        }
+        GraphCommand::Baselines {
+            map,
+            episodes,
+            seed,
+            randomize,
+            all_roles_carry,
+            max_steps,
+            json,
+        } => {
+            let cfg = EnvConfig {
+                randomize: match randomize {
+                    RandomizeArg::Fixed => Randomize::Fixed,
+                    RandomizeArg::Victims => Randomize::Victims,
+                    RandomizeArg::Contents => Randomize::Contents,
+                },
+                all_roles_carry,
+                max_steps,
+                ..EnvConfig::default()
+            };
+            let results = baselines(&map.maps(&catalog)?, &cfg, episodes, seed)?;
+            if json {
+                println!("{}", serde_json::to_string(&results)?);
+            } else {
+                println!("| region | M1 max | random | greedy (seen) | greedy (oracle) |");
+                println!("|---|---:|---:|---:|---:|");
+                let cell = |e: &Evaluation| format!("{:.1} ± {:.1}", e.m1_mean, e.m1_ci95);
+                for r in results.chunks(3) {
+                    println!(
+                        "| {} | {} | {} | {} | {} |",
+                        r[0].region,
+                        r[0].m1_max,
+                        cell(&r[0]),
+                        cell(&r[1]),
+                        cell(&r[2])
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Random, greedy (what the team has seen) and greedy (oracle), per map.
+pub fn baselines(
+    maps: &[Arc<GraphMap>],
+    cfg: &EnvConfig,
+    episodes: u32,
+    seed: u64,
+) -> Result<Vec<Evaluation>> {
+    let mut out = Vec::new();
+    for m in maps {
+        let policies: [Box<dyn TeamPolicy>; 3] = [
+            Box::new(RandomPolicy::new()),
+            Box::new(GreedyPolicy::new(Knowledge::Observed)),
+            Box::new(GreedyPolicy::new(Knowledge::Oracle)),
+        ];
+        for mut p in policies {
+            out.push(policy::evaluate(m, cfg, p.as_mut(), episodes, seed)?);
+        }
+    }
+    Ok(out)
+}
+
+/// `usar bench graph` arguments.
+#[derive(Args, Debug, Clone)]
+pub struct BenchGraphArgs {
+    #[arg(long, default_value = "full")]
+    pub region: String,
+    #[arg(long, default_value = DEFAULT_MISSION)]
+    pub mission: String,
+    /// Seconds to run each measurement.
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct GraphBench {
+    /// Joint steps per second, one environment, observations + state + masks every step.
+    pub steps_per_sec: f64,
+    pub region: String,
+    /// Dynamics and masks only.
+    pub steps_per_sec_no_obs: f64,
+    /// 64 environments in a `VecEnv` (one thread), total joint steps per second.
+    pub steps_per_sec_vec64: f64,
+    pub mission: String,
+    pub nodes: usize,
+    pub agents: usize,
+}
+
+fn timed(seconds: f64, mut chunk: impl FnMut() -> u64) -> f64 {
+    // Warm up, then run chunks until the time is up.
+    chunk();
+    let limit = Duration::from_secs_f64(seconds.max(0.01));
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed() < limit {
+        steps += chunk();
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
+}
+
+/// The measurements of `usar bench graph`.
+pub fn bench(args: &BenchGraphArgs) -> Result<GraphBench> {
+    let catalog = Catalog::builtin();
+    let map = Arc::new(
+        GraphMap::build(
+            &catalog,
+            &args.mission,
+            &args.region,
+            &BuildOptions::default(),
+        )
+        .with_context(|| format!("building the graph of {} on {}", args.mission, args.region))?,
+    );
+    let cfg = EnvConfig::default();
+    const CHUNK: u64 = 1 << 16;
+    let mut env = GraphEnv::new(Arc::clone(&map), cfg.clone(), 1)?;
+    let mut obs = env.new_obs();
+    let mut rng = usar_core::seed::rng(7);
+    let mut sink = 0.0;
+    let with_obs = timed(args.seconds, || {
+        sink += policy::random_rollout(&mut env, Some(&mut obs), &mut rng, CHUNK);
+        CHUNK
+    });
+    let mut env = GraphEnv::new(Arc::clone(&map), cfg.clone(), 1)?;
+    let no_obs = timed(args.seconds, || {
+        sink += policy::random_rollout(&mut env, None, &mut rng, CHUNK);
+        CHUNK
+    });
+    let n_envs = 64;
+    let mut v = VecEnv::new(&map, &cfg, n_envs, 3, true)?;
+    let n = v.env(0).n_agents();
+    let mut actions = vec![0u32; n_envs * n];
+    let vec64 = timed(args.seconds, || {
+        let rounds = CHUNK / n_envs as u64;
+        for _ in 0..rounds {
+            for (i, e) in v.envs().iter().enumerate() {
+                for a in 0..n {
+                    actions[i * n + a] = policy::sample_valid(e, a, &mut rng);
+                }
+            }
+            v.step(&actions)
+                .expect("actions drawn from the masks are valid");
+            sink += v.rewards()[0] as f64;
+        }
+        rounds * n_envs as u64
+    });
+    std::hint::black_box(sink);
+    Ok(GraphBench {
+        steps_per_sec: with_obs,
+        region: args.region.clone(),
+        steps_per_sec_no_obs: no_obs,
+        steps_per_sec_vec64: vec64,
+        mission: args.mission.clone(),
+        nodes: map.n_nodes(),
+        agents: n,
+    })
+}
+
+/// `usar bench graph`: prints the figures.
+pub fn bench_cli(args: &BenchGraphArgs) -> Result<()> {
+    let r = bench(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "graph {} ({} nodes): {:.0} joint steps/s with obs and masks, {:.0} without, {:.0} in a VecEnv of 64",
+            r.region, r.nodes, r.steps_per_sec, r.steps_per_sec_no_obs, r.steps_per_sec_vec64
+        );
+    }
+    Ok(())
+}
