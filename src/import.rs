@@ -259,7 +259,7 @@ fn classify(column: &BTreeMap<i32, &str>, door: bool) -> Cell {
     let solid = |y: i32| {
         column
             .get(&y)
-            .is_some_and(|m| !non_colliding(m) && !(y == 60 && step_up(m)))
+            .is_some_and(|m| !(non_colliding(m) || y == 60 && step_up(m)))
     };
     let opaque = |y: i32| {
         column
@@ -525,7 +525,7 @@ pub fn import(source: &Path, out: &Path) -> Result<ImportReport> {
             });
         }
     }
-    zones.sort_by(|a, b| (a.victim_type, a.side as u8).cmp(&(b.victim_type, b.side as u8)));
+    zones.sort_by_key(|z| (z.victim_type, z.side as u8));
 
     let building = Building::from_parts(
         "Saturn 2.6".to_string(),
