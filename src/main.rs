@@ -2,6 +2,7 @@
 
 mod bench;
 mod cmd_graph;
+mod generate;
 mod import;
 mod render;
 mod replay;
@@ -39,6 +40,9 @@ enum Command {
         #[command(subcommand)]
         command: BenchCommand,
     },
+    /// Synthetic sessions played by the faux-human planning agents (one log
+    /// per episode), or with --eval the agents' quality table.
+    Generate(generate::GenerateArgs),
     /// Re-simulate a session log and check it reproduces its final state
     /// (exit 1: unreadable or malformed, 2: divergence).
     Replay {
@@ -154,6 +158,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         },
+        Command::Generate(args) => generate::run(&args)?,
         Command::Replay { log } => {
             let code = replay::run(&log);
             if code != 0 {

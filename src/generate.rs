@@ -1,0 +1,417 @@
+//! `usar generate`: synthetic sessions played by the faux-human agents
+//! (`usar_core::agents`), one session log per episode, and `--eval`, the
+//! quality table of `docs/agents.md`.
+//!
+//! Episode `k` of a run with `--seed S` is played from parent seed `S + k`,
+//! and its log uses a synthetic clock (a fixed start time plus 250 ms per
+//! step), so every episode regenerates byte for byte from its seed:
+//! `--seed S+k --episodes 1` writes the same log as episode `k`.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+use usar_core::agents::{AgentParams, Players, mean_ci95, play, sealed_starts};
+use usar_core::grid::{GridConfig, GridSim, Randomization};
+use usar_core::log::{MS_PER_STEP, PlayerSpec, Recorder, StopReason};
+
+/// Start of the synthetic clock: 2024-01-01T00:00:00Z.
+pub const START_UNIX_MS: i64 = 1_704_067_200_000;
+/// The `msg.source` of generated logs.
+pub const SOURCE: &str = "usar-generate";
+
+#[derive(Args, Debug)]
+pub struct GenerateArgs {
+    /// Mission id (saturn-a … saturn-d, training); overrides the config file's.
+    #[arg(long)]
+    pub mission: Option<String>,
+    /// Region id (full, top-left, left, middle, right); overrides the config file's.
+    #[arg(long)]
+    pub region: Option<String>,
+    /// Episodes to play (per configuration with --eval).
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Directory for the session logs (`episode-00000.jsonl`, …).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parent seed of episode 0; episode k uses seed + k.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Grid config (JSON, `GridConfig`); default: full Study 3 mission.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Agent parameters (JSON, `AgentParams`); default: the built-in habits.
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Instead of logs: the quality table (Saturn A–D and the top-left
+    /// configurations, planning agents against a random team).
+    #[arg(long)]
+    pub eval: bool,
+    /// With --eval: one JSON object per row instead of a Markdown table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The summary line of a generation run.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    pub episodes: usize,
+    pub steps_per_sec: f64,
+    pub m1_mean: f64,
+    pub m1_ci95: f64,
+    pub mission: String,
+    pub region: String,
+    pub steps: u64,
+    pub seconds: f64,
+    pub jobs: usize,
+}
+
+/// One row of the quality table.
+#[derive(Debug, Serialize)]
+pub struct EvalRow {
+    pub setting: String,
+    pub mission: String,
+    pub region: String,
+    pub episodes: usize,
+    pub max_m1: u32,
+    pub m1_mean: f64,
+    pub m1_ci95: f64,
+    pub random_m1_mean: f64,
+    pub random_m1_ci95: f64,
+    /// Episodes in which every agent starts with a path to the victims.
+    pub playable_episodes: usize,
+    /// M1 of the planning agents over those episodes.
+    pub playable_m1_mean: f64,
+    pub playable_m1_ci95: f64,
+}
+
+pub fn run(args: &GenerateArgs) -> Result<()> {
+    if args.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let params = match &args.params {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            AgentParams::from_json(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => AgentParams::default(),
+    };
+    let mut config = match &args.config {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            GridConfig::from_json(&p.display().to_string(), &text)?
+        }
+        None => GridConfig::default(),
+    };
+    if let Some(m) = &args.mission {
+        config.mission = m.clone();
+    }
+    if let Some(r) = &args.region {
+        config.region = r.clone();
+    }
+    config.validate()?;
+    // Fail early on an unknown mission or region.
+    GridSim::new(config.clone(), args.seed)?;
+    if args.eval {
+        return eval(args, &params);
+    }
+    let Some(out) = &args.out else {
+        bail!("--out DIR is required (or --eval for the quality table)");
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // What it takes to regenerate the run: config, agent parameters, seeds.
+    let manifest = serde_json::json!({
+        "generator": SOURCE,
+        "version": env!("CARGO_PKG_VERSION"),
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "episode_seed": "seed + episode index",
+        "start_unix_ms": START_UNIX_MS,
+        "ms_per_step": MS_PER_STEP,
+        "config": config,
+        "params": params,
+    });
+    let manifest_path = out.join("generate.json");
+    std::fs::write(
+        &manifest_path,
+        serde_json::to_string_pretty(&manifest)? + "\n",
+    )
+    .with_context(|| format!("writing {}", manifest_path.display()))?;
+    let started = Instant::now();
+    let results = parallel(args.episodes, args.jobs, |k| {
+        let seed = args.seed.wrapping_add(k as u64);
+        let path = out.join(format!("episode-{k:05}.jsonl"));
+        record_episode(&config, &params, seed, &path)
+            .with_context(|| format!("episode {k} (seed {seed}) → {}", path.display()))
+    })?;
+    let seconds = started.elapsed().as_secs_f64();
+    let steps: u64 = results.iter().map(|r| u64::from(r.1)).sum();
+    let scores: Vec<f64> = results.iter().map(|r| f64::from(r.0)).collect();
+    let (m1_mean, m1_ci95) = mean_ci95(&scores);
+    let summary = Summary {
+        episodes: args.episodes,
+        steps_per_sec: steps as f64 / seconds.max(1e-9),
+        m1_mean,
+        m1_ci95,
+        mission: config.mission.clone(),
+        region: config.region,
+        steps,
+        seconds,
+        jobs: args.jobs,
+    };
+    println!("{}", serde_json::to_string(&summary)?);
+    Ok(())
+}
+
+/// Plays one episode and writes its session log; returns (M1, steps).
+pub fn record_episode(
+    config: &GridConfig,
+    params: &AgentParams,
+    seed: u64,
+    path: &Path,
+) -> Result<(u32, u32)> {
+    let mut sim = GridSim::new(config.clone(), seed)?;
+    let mut team = usar_core::agents::Team::new(&sim, params.clone());
+    let players = PlayerSpec::ai_team(sim.config());
+    let names: Vec<String> = players.iter().map(|p| p.participant_id.clone()).collect();
+    let trial_id = format!(
+        "generate-{}-{}-{seed}",
+        sim.config().mission,
+        sim.config().region
+    );
+    let (mut rec, start) = Recorder::new(trial_id, SOURCE, &sim, players, START_UNIX_MS)?;
+    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w = BufWriter::with_capacity(1 << 20, file);
+    let line = |w: &mut BufWriter<File>, m: &usar_core::log::Message| -> Result<()> {
+        w.write_all(m.to_line().as_bytes())?;
+        w.write_all(b"\n")?;
+        Ok(())
+    };
+    line(&mut w, &start)?;
+    let clock = |step: u32| START_UNIX_MS + i64::from(step) * MS_PER_STEP as i64;
+    while !sim.done() {
+        let now = clock(sim.step_count());
+        let inputs = team.act(&sim);
+        for c in team.chat() {
+            let to = c.to.iter().map(|&t| names[t as usize].clone()).collect();
+            let m = rec.chat(names[c.from as usize].clone(), to, c.text.clone(), now)?;
+            line(&mut w, &m)?;
+        }
+        sim.step(&inputs);
+        for m in rec.step(&sim, &inputs, clock(sim.step_count()))? {
+            line(&mut w, &m)?;
+        }
+    }
+    let stop = rec.stop(&sim, StopReason::Completed, clock(sim.step_count()))?;
+    line(&mut w, &stop)?;
+    w.flush()?;
+    Ok((sim.score(), sim.step_count()))
+}
+
+/// Runs `f(0..n)` on `jobs` threads; results in index order.
+fn parallel<T: Send>(
+    n: usize,
+    jobs: usize,
+    f: impl Fn(usize) -> Result<T> + Sync,
+) -> Result<Vec<T>> {
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<Result<T>>>> = Mutex::new((0..n).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(n) {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= n {
+                        break;
+                    }
+                    let r = f(k);
+                    let failed = r.is_err();
+                    slots.lock().expect("no worker panics holding the lock")[k] = Some(r);
+                    if failed {
+                        // Let the others finish their episode, then stop.
+                        next.store(n, Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    let slots = slots.into_inner().expect("workers are done");
+    let mut out = Vec::with_capacity(n);
+    for r in slots.into_iter().flatten() {
+        out.push(r?);
+    }
+    Ok(out)
+}
+
+/// The settings of the quality table.
+pub fn eval_settings() -> Vec<(&'static str, GridConfig)> {
+    let saturn = |m: &str| GridConfig {
+        mission: m.to_string(),
+        ..GridConfig::default()
+    };
+    // The thesis's small map: 100 s episodes without a planning stage.
+    let top_left = |randomization, critical_radius| GridConfig {
+        region: "top-left".to_string(),
+        planning: false,
+        mission_steps: Some(400),
+        randomization,
+        critical_radius,
+        ..GridConfig::default()
+    };
+    vec![
+        ("Saturn A, full mission", saturn("saturn-a")),
+        ("Saturn B, full mission", saturn("saturn-b")),
+        ("Saturn C, full mission", saturn("saturn-c")),
+        ("Saturn D, full mission", saturn("saturn-d")),
+        (
+            "top-left, fixed, hard requirement (radius 2)",
+            top_left(Randomization::Fixed, 2),
+        ),
+        (
+            "top-left, fixed, soft requirement (radius 6)",
+            top_left(Randomization::Fixed, SOFT_RADIUS),
+        ),
+        (
+            "top-left, victims randomized",
+            top_left(Randomization::Victims, 2),
+        ),
+        ("top-left, all randomized", top_left(Randomization::All, 2)),
+    ]
+}
+
+/// Critical radius of the "soft" collaboration requirement: a second player
+/// anywhere within 6 cells (about the size of the region's rooms) suffices.
+pub const SOFT_RADIUS: u32 = 6;
+
+fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
+    let n = args.episodes;
+    let settings = eval_settings();
+    let started = Instant::now();
+    let mut rows = Vec::new();
+    for (name, config) in &settings {
+        let max_m1 = GridSim::new(config.clone(), args.seed)?
+            .mission()
+            .max_score();
+        let mut means = Vec::new();
+        let mut playable = Vec::new();
+        for players in [Players::Planners, Players::Random] {
+            let runs = parallel(n, args.jobs, |k| {
+                let seed = args.seed.wrapping_add(k as u64);
+                let mut sim = GridSim::new(config.clone(), seed)?;
+                let sealed = sealed_starts(&sim);
+                Ok((f64::from(play(&mut sim, players, params).score), sealed))
+            })?;
+            let scores: Vec<f64> = runs.iter().map(|r| r.0).collect();
+            means.push(mean_ci95(&scores));
+            if players == Players::Planners {
+                playable = runs.iter().filter(|r| r.1 == 0).map(|r| r.0).collect();
+            }
+        }
+        let (pm, pc) = mean_ci95(&playable);
+        let row = EvalRow {
+            setting: name.to_string(),
+            mission: config.mission.clone(),
+            region: config.region.clone(),
+            episodes: n,
+            max_m1,
+            m1_mean: means[0].0,
+            m1_ci95: means[0].1,
+            random_m1_mean: means[1].0,
+            random_m1_ci95: means[1].1,
+            playable_episodes: playable.len(),
+            playable_m1_mean: pm,
+            playable_m1_ci95: pc,
+        };
+        if args.json {
+            println!("{}", serde_json::to_string(&row)?);
+        }
+        rows.push(row);
+    }
+    if !args.json {
+        println!(
+            "| setting | max M1 | planning agents M1 (mean ± 95% CI) | random team M1 | playable episodes: M1 |"
+        );
+        println!("|---|---:|---:|---:|---:|");
+        for r in &rows {
+            println!(
+                "| {} | {} | {:.1} ± {:.1} | {:.1} ± {:.1} | {} of {}: {:.1} ± {:.1} |",
+                r.setting,
+                r.max_m1,
+                r.m1_mean,
+                r.m1_ci95,
+                r.random_m1_mean,
+                r.random_m1_ci95,
+                r.playable_episodes,
+                r.episodes,
+                r.playable_m1_mean,
+                r.playable_m1_ci95
+            );
+        }
+        println!(
+            "\n{} episodes per setting and team, seeds {}..{}, {:.0} s",
+            n,
+            args.seed,
+            args.seed + n as u64 - 1,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use usar_core::log::{parse_log, replay};
+
+    #[test]
+    fn logs_replay_and_regenerate_byte_for_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = GridConfig {
+            region: "top-left".to_string(),
+            planning: true,
+            mission_steps: Some(120),
+            ..GridConfig::default()
+        };
+        let params = AgentParams::default();
+        let (a, b) = (dir.path().join("a.jsonl"), dir.path().join("b.jsonl"));
+        let (score, steps) = record_episode(&config, &params, 42, &a).unwrap();
+        record_episode(&config, &params, 42, &b).unwrap();
+        let text = std::fs::read_to_string(&a).unwrap();
+        assert_eq!(text, std::fs::read_to_string(&b).unwrap());
+        assert!(
+            text.contains("\"Chat:Message\""),
+            "the agents' chat is logged"
+        );
+        let report = replay(&parse_log(&text).unwrap()).unwrap();
+        assert_eq!((report.score, report.steps), (score, steps));
+        assert_eq!(steps, 480 + 120);
+    }
+
+    #[test]
+    fn parallel_keeps_episode_order_and_reports_errors() {
+        let out = parallel(10, 3, |k| Ok(k * 2)).unwrap();
+        assert_eq!(out, (0..10).map(|k| k * 2).collect::<Vec<_>>());
+        let err = parallel(5, 2, |k| if k == 3 { bail!("boom") } else { Ok(k) });
+        assert!(err.is_err());
+    }
+
+    #[test]
+    fn eval_settings_are_valid() {
+        for (name, config) in eval_settings() {
+            assert!(GridSim::new(config, 0).is_ok(), "{name}");
+        }
+    }
+}
