@@ -1,14 +1,24 @@
 #!/usr/bin/env bash
-# Runs every test of the project: the README's test command, and what .ci/run calls.
+# Runs every test of the project: the README's test command, and what .ci/run
+# calls. Needs what scripts/setup.sh --browser installs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export PATH="$HOME/.cargo/bin:$PATH"
+target="${CARGO_TARGET_DIR:-target}"
+step() { echo; echo "== $*"; }
 
-echo "== cargo fmt --check"
+step "cargo fmt --check"
 cargo fmt --all -- --check
-echo "== cargo clippy -- -D warnings"
+step "cargo clippy -- -D warnings (native, and the browser crate for wasm32)"
 cargo clippy --workspace --all-targets -- -D warnings
-echo "== cargo test --workspace"
+cargo clippy -p usar-web --target wasm32-unknown-unknown -- -D warnings
+step "cargo test --workspace"
 cargo test --workspace
-echo "== wasm-pack test --headless --chrome crate"
+step "wasm-pack test --headless --chrome crate"
 wasm-pack test --headless --chrome crate
+step "wasm-pack test --headless --chrome web"
+wasm-pack test --headless --chrome web
+step "browser end-to-end tests (Playwright, Debian's Chromium)"
+bash scripts/build-web.sh
+cargo build -p usar
+(cd tests && USAR_BIN="$(cd .. && realpath "$target")/debug/usar" node --test e2e/)

@@ -6,6 +6,7 @@ mod generate;
 mod import;
 mod render;
 mod replay;
+mod serve;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -39,6 +40,14 @@ enum Command {
     Bench {
         #[command(subcommand)]
         command: BenchCommand,
+    },
+    /// Serve the browser client (index.html, static/) over HTTP on 127.0.0.1.
+    Serve {
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// Directory to serve (the repository root holds index.html).
+        #[arg(long, default_value = ".")]
+        dir: PathBuf,
     },
     /// Synthetic sessions played by the faux-human planning agents (one log
     /// per episode), or with --eval the agents' quality table.
@@ -158,6 +167,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         },
+        Command::Serve { port, dir } => serve::serve(port, &dir)?,
         Command::Generate(args) => generate::run(&args)?,
         Command::Replay { log } => {
             let code = replay::run(&log);

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Builds the browser client into static/pkg (served with index.html at the repository root).
+# Profile wasm-release (root Cargo.toml): opt-level "s", fat LTO, panic=abort, stripped.
+# Needs: rustup target wasm32-unknown-unknown, wasm-pack, wasm-bindgen 0.2.130 on PATH.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+wasm-pack build web --profile wasm-release --target web --out-dir ../static/pkg --no-typescript
+rm -f static/pkg/.gitignore static/pkg/package.json static/pkg/README.md
+ls -l static/pkg

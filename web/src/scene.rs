@@ -1,0 +1,531 @@
+//! What to draw, as coloured boxes: the first-person view and the top-down map.
+//!
+//! Pure Rust (no GPU), so it is tested natively. The 3D view is built only from
+//! the participant's current observation plus the static cells it remembers, so
+//! nothing it cannot see reaches the GPU.
+
+use usar_core::grid::obs::{self, AGENT, CHANNELS, MARKER, OBJECT, STATE, object};
+use usar_core::grid::{CompactObs, GridSim};
+use usar_core::map::{Building, Cell, CellIdx};
+
+/// One box: centre, full size, colour (linear RGB + unused alpha).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Instance {
+    pub center: [f32; 3],
+    pub size: [f32; 3],
+    pub color: [f32; 4],
+}
+
+pub const INSTANCE_FLOATS: usize = 10;
+
+impl Instance {
+    pub fn write(&self, out: &mut Vec<u8>) {
+        for v in self.center.iter().chain(&self.size).chain(&self.color) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+}
+
+pub const WALL_HEIGHT: f32 = 3.0;
+pub const EYE_HEIGHT: f32 = 1.6;
+
+pub const WALL: [f32; 3] = [0.80, 0.74, 0.62];
+pub const FLOOR: [f32; 3] = [0.30, 0.34, 0.40];
+pub const SKY: [f64; 3] = [0.02, 0.02, 0.04];
+const REMEMBERED_FLOOR: [f32; 3] = [0.16, 0.17, 0.19];
+const TALL_FURNITURE: [f32; 3] = [0.45, 0.30, 0.20];
+const LOW_FURNITURE: [f32; 3] = [0.55, 0.42, 0.28];
+const GLASS: [f32; 3] = [0.55, 0.75, 0.85];
+const DOOR: [f32; 3] = [0.50, 0.32, 0.15];
+const RUBBLE: [f32; 3] = [0.45, 0.42, 0.40];
+const THREAT: [f32; 3] = [0.55, 0.05, 0.05];
+const SIGNAL: [f32; 3] = [0.55, 0.25, 0.65];
+
+/// Colour of a role (agent code 1 medic, 2 engineer, 3 transporter): red, blue, green.
+pub fn role_colour(code: u8) -> [f32; 3] {
+    match code {
+        1 => [0.90, 0.15, 0.15],
+        2 => [0.20, 0.40, 0.95],
+        3 => [0.15, 0.80, 0.25],
+        _ => [1.0, 1.0, 1.0],
+    }
+}
+
+/// Colour of a victim code (see [`obs::victim_code`]).
+pub fn victim_colour(code: u8) -> [f32; 3] {
+    match code {
+        1 => [0.98, 0.85, 0.15],         // A abrasion
+        2 => [0.98, 0.50, 0.10],         // B bone damage
+        3 => [0.95, 0.10, 0.60],         // C critical
+        7 => [0.95, 0.95, 0.95],         // regular, type unknown to this role
+        4..=6 | 8 => [0.20, 0.85, 0.80], // stabilized
+        _ => [1.0, 0.0, 1.0],
+    }
+}
+
+fn zone_colour(t: u8) -> [f32; 3] {
+    let v = victim_colour(t);
+    [v[0] * 0.45, v[1] * 0.45, v[2] * 0.45]
+}
+
+fn rgba(c: [f32; 3]) -> [f32; 4] {
+    [c[0], c[1], c[2], 1.0]
+}
+
+fn grey(c: [f32; 3]) -> [f32; 3] {
+    let l = 0.3 * c[0] + 0.59 * c[1] + 0.11 * c[2];
+    let g = 0.15 + 0.45 * l;
+    [g, g, g]
+}
+
+/// What the participant has seen so far: the object code of each cell when last
+/// seen (0 never), and whether it is in view now.
+#[derive(Clone, Debug)]
+pub struct Memory {
+    pub width: usize,
+    pub last: Vec<[u8; 2]>,
+    pub in_view: Vec<bool>,
+    view_list: Vec<CellIdx>,
+}
+
+impl Memory {
+    pub fn new(b: &Building) -> Memory {
+        Memory {
+            width: b.width,
+            last: vec![[0, 0]; b.len()],
+            in_view: vec![false; b.len()],
+            view_list: Vec::new(),
+        }
+    }
+
+    pub fn update(&mut self, o: &CompactObs) {
+        for &c in &self.view_list {
+            self.in_view[c as usize] = false;
+        }
+        self.view_list.clear();
+        for (&c, e) in o.cells.iter().zip(&o.contents) {
+            self.last[c as usize] = [e[OBJECT], e[STATE]];
+            self.in_view[c as usize] = true;
+            self.view_list.push(c);
+        }
+    }
+
+    pub fn seen_cells(&self) -> usize {
+        self.last.iter().filter(|l| l[0] != 0).count()
+    }
+}
+
+fn cell_xz(width: usize, c: CellIdx) -> (f32, f32) {
+    let (r, col) = (c as usize / width, c as usize % width);
+    (col as f32 + 0.5, r as f32 + 0.5)
+}
+
+fn block(x: f32, z: f32, y0: f32, h: f32, s: f32, c: [f32; 3]) -> Instance {
+    Instance {
+        center: [x, y0 + h / 2.0, z],
+        size: [s, h, s],
+        color: rgba(c),
+    }
+}
+
+fn push_static(out: &mut Vec<Instance>, x: f32, z: f32, obj: u8, floor: [f32; 3]) {
+    match obj {
+        object::WALL => out.push(block(x, z, 0.0, WALL_HEIGHT, 1.0, WALL)),
+        object::TALL_FURNITURE => out.push(block(x, z, 0.0, 2.2, 0.9, TALL_FURNITURE)),
+        object::LOW_FURNITURE => {
+            out.push(block(x, z, -0.1, 0.1, 1.0, floor));
+            out.push(block(x, z, 0.0, 0.8, 0.9, LOW_FURNITURE));
+        }
+        object::GLASS => out.push(block(x, z, 0.0, WALL_HEIGHT, 0.35, GLASS)),
+        object::DOOR => out.push(block(x, z, -0.1, 0.1, 1.0, DOOR)),
+        _ => out.push(block(x, z, -0.1, 0.1, 1.0, floor)),
+    }
+}
+
+/// Boxes of the first-person view for `me` (agent index) from its observation
+/// `o` and its memory (static cells seen earlier, drawn dimmed).
+pub fn first_person(mem: &Memory, o: &CompactObs, me_cell: CellIdx, out: &mut Vec<Instance>) {
+    out.clear();
+    let w = mem.width;
+    // Remembered static structure outside the current view.
+    for (k, l) in mem.last.iter().enumerate() {
+        if l[0] == 0 || mem.in_view[k] {
+            continue;
+        }
+        let (x, z) = cell_xz(w, k as CellIdx);
+        match l[0] {
+            object::WALL | object::TALL_FURNITURE | object::GLASS | object::DOOR => {
+                push_static(out, x, z, l[0], REMEMBERED_FLOOR)
+            }
+            _ => out.push(block(x, z, -0.1, 0.1, 1.0, REMEMBERED_FLOOR)),
+        }
+    }
+    for (&c, e) in o.cells.iter().zip(&o.contents) {
+        let (x, z) = cell_xz(w, c);
+        push_cell(out, x, z, e, c == me_cell);
+    }
+    // Markers are on the shared map even outside the view; in 3D only those in view.
+    for &(c, m) in &o.markers {
+        if mem.in_view[c as usize] {
+            let (x, z) = cell_xz(w, c);
+            out.push(block(x, z, 0.0, 0.06, 0.5, role_colour((m >> 4) & 0xf)));
+        }
+    }
+}
+
+fn push_cell(out: &mut Vec<Instance>, x: f32, z: f32, e: &[u8; CHANNELS], is_me: bool) {
+    match e[OBJECT] {
+        object::RUBBLE => {
+            out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
+            let h = e[STATE].clamp(1, 3) as f32;
+            out.push(block(x, z, 0.0, h, 1.0, RUBBLE));
+        }
+        object::VICTIM => {
+            out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
+            out.push(block(x, z, 0.0, 0.45, 0.8, victim_colour(e[STATE])));
+        }
+        object::ZONE => out.push(block(x, z, -0.1, 0.12, 1.0, zone_colour(e[STATE]))),
+        object::THREAT_PLATE => {
+            out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
+            out.push(block(x, z, 0.0, 0.05, 0.8, THREAT));
+        }
+        object::SIGNAL_PLATE => {
+            out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
+            out.push(block(x, z, 0.0, 0.05, 0.8, SIGNAL));
+        }
+        o => push_static(out, x, z, o, FLOOR),
+    }
+    if e[AGENT] != 0 && !is_me {
+        out.push(block(x, z, 0.0, 1.8, 0.6, role_colour(e[AGENT])));
+        if e[obs::CARRIED] != 0 {
+            out.push(block(x, z, 1.8, 0.3, 0.5, victim_colour(e[obs::CARRIED])));
+        }
+    }
+    if e[MARKER] != 0 {
+        out.push(block(
+            x,
+            z,
+            0.0,
+            0.06,
+            0.5,
+            role_colour((e[MARKER] >> 4) & 0xf),
+        ));
+    }
+}
+
+/// Layers of the map (drawn top-down, higher = on top).
+const L_PLAN: f32 = 0.0;
+const L_SEEN: f32 = 0.1;
+const L_MARK: f32 = 0.2;
+const L_SELF: f32 = 0.3;
+
+fn tile(x: f32, z: f32, layer: f32, s: f32, c: [f32; 3]) -> Instance {
+    Instance {
+        center: [x, layer, z],
+        size: [s, 0.01, s],
+        color: rgba(c),
+    }
+}
+
+/// Boxes of the top-down map: the building plan, what `me` has seen (greyed
+/// when out of view), every marker coloured by its placer, own pose.
+pub fn map(sim: &GridSim, me: usize, mem: &Memory, o: &CompactObs, out: &mut Vec<Instance>) {
+    out.clear();
+    let b = sim.building();
+    let w = b.width;
+    for (k, &cell) in b.cells().iter().enumerate() {
+        let (x, z) = cell_xz(w, k as CellIdx);
+        let l = mem.last[k];
+        if l[0] != 0 {
+            let c = match l[0] {
+                object::WALL => WALL,
+                object::TALL_FURNITURE => TALL_FURNITURE,
+                object::LOW_FURNITURE => LOW_FURNITURE,
+                object::GLASS => GLASS,
+                object::DOOR => DOOR,
+                object::RUBBLE => RUBBLE,
+                object::VICTIM => victim_colour(l[1]),
+                object::ZONE => zone_colour(l[1]),
+                object::THREAT_PLATE => THREAT,
+                object::SIGNAL_PLATE => SIGNAL,
+                _ => FLOOR,
+            };
+            let c = if mem.in_view[k] { c } else { grey(c) };
+            out.push(tile(x, z, L_SEEN, 1.0, c));
+        } else if matches!(cell, Cell::Wall | Cell::TallFurniture | Cell::Glass) {
+            out.push(tile(x, z, L_PLAN, 1.0, [0.26, 0.26, 0.30]));
+        }
+    }
+    for &(c, m) in &o.markers {
+        let (x, z) = cell_xz(w, c);
+        out.push(tile(x, z, L_MARK, 0.7, role_colour((m >> 4) & 0xf)));
+    }
+    let a = &sim.agents()[me];
+    let (x, z) = cell_xz(w, a.cell);
+    let (dr, dc) = a.dir.delta();
+    out.push(tile(x, z, L_SELF, 1.6, [1.0, 1.0, 1.0]));
+    out.push(tile(
+        x + dc as f32 * 1.3,
+        z + dr as f32 * 1.3,
+        L_SELF,
+        1.0,
+        role_colour(a.role as u8 + 1),
+    ));
+}
+
+/// Room labels for the dynamic map: (name, x, z) at the centroid of each
+/// room's cells, in cell coordinates (hallways are left unlabelled).
+pub fn room_labels(b: &Building) -> Vec<(String, f32, f32)> {
+    use usar_core::map::AreaKind;
+    let mut sum = vec![(0.0f64, 0.0f64, 0u32); b.areas.len()];
+    for k in 0..b.len() {
+        let a = b.area_of(k as CellIdx) as usize;
+        if let Some(s) = sum.get_mut(a)
+            && b.cell(k as CellIdx).walkable()
+        {
+            let (x, z) = cell_xz(b.width, k as CellIdx);
+            *s = (s.0 + x as f64, s.1 + z as f64, s.2 + 1);
+        }
+    }
+    b.areas
+        .iter()
+        .zip(sum)
+        .filter(|(a, s)| a.kind != AreaKind::Hallway && s.2 > 0 && !a.name.is_empty())
+        .map(|(a, s)| {
+            (
+                a.name.clone(),
+                (s.0 / s.2 as f64) as f32,
+                (s.1 / s.2 as f64) as f32,
+            )
+        })
+        .collect()
+}
+
+/// A room's label on the small map: its code (`C7` of `C7 Room 104`) when
+/// the name starts with one, else the whole name.
+pub fn short_name(name: &str) -> &str {
+    let first = name.split(' ').next().unwrap_or(name);
+    let letters = first.chars().take_while(|c| c.is_ascii_uppercase()).count();
+    let is_code = (1..=2).contains(&letters)
+        && first.len() > letters
+        && first[letters..]
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_digit())
+        && first.chars().all(|c| c.is_ascii_alphanumeric());
+    if is_code { first } else { name }
+}
+
+/// Tint of an agent's field of view on the spectator map (role code as in [`role_colour`]).
+pub fn fov_tint(base: [f32; 3], role_code: u8) -> [f32; 3] {
+    let r = role_colour(role_code);
+    [0, 1, 2].map(|k| base[k] * 0.45 + r[k] * 0.55)
+}
+
+/// The spectator's map: the whole building with its true contents, every
+/// marker, all agents, and the cells each agent sees tinted by its role.
+/// `views[i]` are the cells agent `i` sees.
+pub fn watch_map(sim: &GridSim, views: &[&[CellIdx]], out: &mut Vec<Instance>) {
+    out.clear();
+    let b = sim.building();
+    let w = b.width;
+    // Cells seen by someone: tint with the first viewer's role (agent order).
+    let mut seen_by = vec![0u8; b.len()];
+    for (i, cells) in views.iter().enumerate() {
+        let code = sim.agents()[i].role as u8 + 1;
+        for &c in cells.iter() {
+            if seen_by[c as usize] == 0 {
+                seen_by[c as usize] = code;
+            }
+        }
+    }
+    for (k, &seen) in seen_by.iter().enumerate() {
+        let c = k as CellIdx;
+        let (x, z) = cell_xz(w, c);
+        let e = obs::encode_cell(sim, c, None);
+        let col = match e[OBJECT] {
+            object::WALL => WALL,
+            object::TALL_FURNITURE => TALL_FURNITURE,
+            object::LOW_FURNITURE => LOW_FURNITURE,
+            object::GLASS => GLASS,
+            object::DOOR => DOOR,
+            object::RUBBLE => RUBBLE,
+            object::VICTIM => victim_colour(e[STATE]),
+            object::ZONE => zone_colour(e[STATE]),
+            object::THREAT_PLATE => THREAT,
+            object::SIGNAL_PLATE => SIGNAL,
+            _ => FLOOR,
+        };
+        let col = match seen {
+            0 => col,
+            r => fov_tint(col, r),
+        };
+        out.push(tile(x, z, L_PLAN, 1.0, col));
+        if e[MARKER] != 0 {
+            out.push(tile(
+                x,
+                z,
+                L_MARK,
+                0.6,
+                grey(role_colour((e[MARKER] >> 4) & 0xf)),
+            ));
+        }
+    }
+    for a in sim.agents() {
+        let (x, z) = cell_xz(w, a.cell);
+        let (dr, dc) = a.dir.delta();
+        let rc = role_colour(a.role as u8 + 1);
+        out.push(tile(x, z, L_SELF, 2.0, [1.0, 1.0, 1.0]));
+        out.push(tile(x, z, L_SELF + 0.01, 1.4, rc));
+        out.push(tile(
+            x + dc as f32 * 1.4,
+            z + dr as f32 * 1.4,
+            L_SELF,
+            0.9,
+            rc,
+        ));
+    }
+}
+
+/// One line of the spectator's event ticker (`None` for events not worth a line).
+pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
+    use usar_core::grid::EventKind as K;
+    let who = e
+        .agent
+        .and_then(|a| sim.agents().get(a as usize))
+        .map_or("—", |a| crate::role_name(a.role));
+    let t = |v: usar_core::map::VictimType| match v.index() {
+        0 => "A",
+        1 => "B",
+        _ => "C",
+    };
+    let room = {
+        let b = sim.building();
+        let a = b.area_of(e.cell) as usize;
+        b.areas
+            .get(a)
+            .map_or(String::new(), |a| format!(" in {}", a.name))
+    };
+    Some(match &e.kind {
+        K::PhaseChanged { phase } => format!("phase: {phase:?}").to_lowercase(),
+        K::RubbleCleared { remaining } => format!("{who} cleared rubble{room} ({remaining} left)"),
+        K::TriageProgress { .. } | K::Refused { .. } => return None,
+        K::VictimStabilized { victim_type, .. } => {
+            format!("{who} stabilized a {} victim{room}", t(*victim_type))
+        }
+        K::VictimPickedUp { victim_type, .. } => {
+            format!("{who} picked up a {} victim{room}", t(*victim_type))
+        }
+        K::VictimDropped { victim_type, .. } => {
+            format!("{who} put down a {} victim{room}", t(*victim_type))
+        }
+        K::VictimEvacuated {
+            victim_type,
+            success,
+            points,
+            ..
+        } => {
+            if *success {
+                format!("{who} evacuated a {} victim (+{points})", t(*victim_type))
+            } else {
+                format!(
+                    "{who} brought a {} victim to the wrong zone",
+                    t(*victim_type)
+                )
+            }
+        }
+        K::VictimHandedOver { to, .. } => {
+            let to = sim
+                .agents()
+                .get(*to as usize)
+                .map_or("?", |a| crate::role_name(a.role));
+            format!("{who} handed a victim to {to}")
+        }
+        K::MarkerPlaced { marker } => format!("{who} placed a {marker:?} marker{room}"),
+        K::MarkerRemoved { marker, .. } => format!("{who} removed a {marker:?} marker{room}"),
+        K::Collapse { cells, .. } => format!("{who} triggered a collapse{room} ({cells} cells)"),
+        K::Signal { result, .. } => format!("{who} read a signal{room}: {result:?}"),
+        K::RubbleFell { cells } => format!("rubble fell ({cells} cells)"),
+        K::BlackoutStarted => "blackout started".to_string(),
+        K::BlackoutEnded => "blackout ended".to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use usar_core::grid::GridConfig;
+
+    #[test]
+    fn first_person_draws_only_what_is_observed() {
+        let mut sim = GridSim::new(GridConfig::default(), 1).unwrap();
+        let mut o = CompactObs::default();
+        sim.compact_obs(0, &mut o);
+        let mut mem = Memory::new(sim.building());
+        mem.update(&o);
+        let mut boxes = Vec::new();
+        first_person(&mem, &o, sim.agents()[0].cell, &mut boxes);
+        assert!(!boxes.is_empty());
+        let w = sim.building().width as f32;
+        // Every box lies on an observed cell.
+        for i in &boxes {
+            let c = (i.center[2].floor() * w + i.center[0].floor()) as CellIdx;
+            assert!(
+                o.cells.contains(&c),
+                "box outside the view at {:?}",
+                i.center
+            );
+        }
+        map(&sim, 0, &mem, &o, &mut boxes);
+        assert!(boxes.len() > o.cells.len());
+    }
+
+    #[test]
+    fn watch_map_tints_each_agents_view_by_role() {
+        let mut sim = GridSim::new(GridConfig::default(), 1).unwrap();
+        let views: Vec<Vec<CellIdx>> = (0..3).map(|i| sim.visible(i).to_vec()).collect();
+        let refs: Vec<&[CellIdx]> = views.iter().map(|v| v.as_slice()).collect();
+        let mut boxes = Vec::new();
+        watch_map(&sim, &refs, &mut boxes);
+        let b = sim.building();
+        assert!(boxes.len() >= b.len() + 9);
+        // The plan tile of a cell agent 0 sees (and no earlier agent) is tinted by its role.
+        let c = views[0][views[0].len() / 2];
+        let code = sim.agents()[0].role as u8 + 1;
+        let tile = boxes[c as usize];
+        assert_eq!(tile.center[0], (c as usize % b.width) as f32 + 0.5);
+        let mut plain = Vec::new();
+        watch_map(&sim, &[], &mut plain);
+        let p = plain[c as usize].color;
+        let want = fov_tint([p[0], p[1], p[2]], code);
+        assert_eq!(&tile.color[..3], &want[..]);
+        // A cell nobody sees is not tinted.
+        let unseen = (0..b.len())
+            .find(|&k| {
+                views.iter().all(|v| !v.contains(&(k as CellIdx)))
+                    && b.cell(k as CellIdx) == Cell::Wall
+            })
+            .unwrap();
+        assert_eq!(&boxes[unseen].color[..3], &WALL[..]);
+    }
+
+    #[test]
+    fn short_room_names() {
+        assert_eq!(short_name("C7 Room 104"), "C7");
+        assert_eq!(short_name("I2A Storage D"), "I2A");
+        assert_eq!(short_name("Security Office"), "Security Office");
+        assert_eq!(short_name("North Zone A Abrasion"), "North Zone A Abrasion");
+    }
+
+    #[test]
+    fn room_labels_are_inside_the_building() {
+        let sim = GridSim::new(GridConfig::default(), 1).unwrap();
+        let b = sim.building();
+        let labels = room_labels(b);
+        assert!(labels.len() > 10, "{} labels", labels.len());
+        for (name, x, z) in &labels {
+            assert!(!name.is_empty());
+            assert!(*x > 0.0 && *x < b.width as f32 && *z > 0.0 && *z < b.height as f32);
+        }
+    }
+}
