@@ -604,3 +604,36 @@ fn every_event_kind_is_recorded_and_reads_back() {
         assert_eq!(&parse_log(&text).unwrap(), log);
     }
 }
+
+#[cfg(not(target_arch = "wasm32"))]
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(16))]
+        /// Any seeded random play, on any region and randomization level,
+        /// recorded and read back, replays to the recorded final state.
+        #[test]
+        fn any_recorded_episode_replays_to_its_final_state(
+            seed in 0u64..10_000,
+            region in 0usize..3,
+            level in 0usize..3,
+            steps in 1u32..500,
+        ) {
+            let config = GridConfig {
+                region: ["top-left", "right", "full"][region].to_string(),
+                randomization: [Randomization::Fixed, Randomization::Victims, Randomization::All][level],
+                planning: false,
+                allow_swap: true,
+                allow_forced_drop: true,
+                ..GridConfig::default()
+            };
+            let (log, sim) = record(config, seed, steps);
+            let report = replay(&parse_log(&to_log(&log)).unwrap()).unwrap();
+            prop_assert_eq!(report.state_hash, sim.state_hash());
+            prop_assert_eq!(report.score, sim.score());
+            prop_assert_eq!(report.steps, sim.step_count());
+        }
+    }
+}
