@@ -60,6 +60,7 @@ fn team_clears_stabilizes_and_evacuates() {
     let rows = [
         "##############",
         "#a...........#",
+        "#............#",
         "######3#######",
         "#.....A......#",
         "#............#",
@@ -69,7 +70,7 @@ fn team_clears_stabilizes_and_evacuates() {
     let mut s = sim(&rows, config(1500), 3);
     place(
         &mut s,
-        [(1, 10, Dir::West), (1, 12, Dir::West), (1, 8, Dir::West)],
+        [(1, 10, Dir::West), (2, 12, Dir::West), (1, 8, Dir::West)],
     );
     let mut team = Team::new(&s, AgentParams::default());
     let (events, _) = play(&mut s, &mut team, |s| s.score() > 0);

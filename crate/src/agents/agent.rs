@@ -202,6 +202,8 @@ pub(crate) struct Agent {
     park_at: Option<CellIdx>,
     /// Steps spent waiting for a teammate to clear the only way.
     mate_wait: u32,
+    /// The last goal A* could not reach, with the belief version and step.
+    failed: Option<(Goal, u32, u32)>,
     /// A cell hidden behind rubble to ask the engineer about.
     pending_clear: Option<CellIdx>,
     /// Search targets found unreachable during the current search.
@@ -258,6 +260,7 @@ impl Agent {
             pending_clear: None,
             park_at: None,
             mate_wait: 0,
+            failed: None,
             waiting: None,
             deferred: BTreeSet::new(),
             arrived: BTreeSet::new(),
@@ -331,7 +334,10 @@ impl Agent {
         } else {
             for _ in 0..3 {
                 let due = self.reconsider && view.step >= self.last_choice + 4;
-                if self.task == Task::Idle || due {
+                // An idle agent looks for work again every few steps, not every step.
+                let idle_due = self.task == Task::Idle
+                    && (view.step >= self.last_choice + 4 || self.task_since == view.step);
+                if idle_due || due {
                     self.reconsider = false;
                     self.choose(plan, view, planner, out);
                     if self.latency > 0 {
@@ -912,7 +918,16 @@ impl Agent {
                 j
             }
             None => {
+                if let Some((g, version, at)) = &self.failed
+                    && g == goal
+                    && *version == self.belief.version
+                    && view.step < at + 6
+                {
+                    // Nothing changed since the last try: still unreachable.
+                    return Nav::Unreachable;
+                }
                 if !self.plan_route(plan, view, planner, goal) {
+                    self.failed = Some((goal.clone(), self.belief.version, view.step));
                     if !self.avoid.is_empty() {
                         // Only a teammate in the way? Then wait for it to pass.
                         let saved = std::mem::take(&mut self.avoid);
@@ -967,6 +982,13 @@ impl Agent {
                 if yields && self.blocked >= 2 {
                     self.avoid.push((nc, view.step + 10));
                     self.route_goal = None;
+                    // Back off out of the way of a carrier.
+                    if mate.carrying
+                        && !view.carrying
+                        && let Some(a) = self.step_away(plan, view, &[nc])
+                    {
+                        return Nav::Move(a);
+                    }
                 }
                 return Nav::Move(Action::Still);
             }
@@ -2035,7 +2057,7 @@ impl Agent {
                 let m = &self.belief.mates[e];
                 (m.step + 30 >= view.step).then_some(m.cell).flatten()
             })
-            .filter(|&c| plan.manhattan(c, view.cell) <= 10);
+            .filter(|&c| plan.manhattan(c, view.cell) <= 6);
         if let Some(ec) = engineer
             && let Some(a) = self.make_way(plan, view, planner, ec)
         {
@@ -2050,34 +2072,8 @@ impl Agent {
             })
             .filter(|&c| plan.manhattan(c, view.cell) == 1)
             .collect();
-        if !adjacent.is_empty() {
-            let mut best: Option<(u32, Dir)> = None;
-            for d in Dir::ALL {
-                let Some(n) = plan.step(view.cell, d) else {
-                    continue;
-                };
-                let taken = self
-                    .belief
-                    .mates
-                    .iter()
-                    .any(|m| m.cell == Some(n) && m.step + 2 >= view.step);
-                if !self.belief.free(plan, n) || taken || self.belief.threat[n as usize] {
-                    continue;
-                }
-                let away: u32 = adjacent.iter().map(|&a| plan.manhattan(a, n)).sum();
-                if best.is_none_or(|(b, _)| away > b) {
-                    best = Some((away, d));
-                }
-            }
-            if let Some((_, d)) = best {
-                return if d == view.dir {
-                    Action::Forward1
-                } else if d == view.dir.left() {
-                    Action::TurnLeft
-                } else {
-                    Action::TurnRight
-                };
-            }
+        if let Some(a) = self.step_away(plan, view, &adjacent) {
+            return a;
         }
         let good = |this: &Agent, c: CellIdx| {
             let i = c as usize;
@@ -2123,6 +2119,40 @@ impl Agent {
             Nav::Move(a) => a,
             _ => self.look_around(view),
         }
+    }
+
+    /// One step to the free neighbour farthest from `from` (teammates that need
+    /// the way), if any.
+    fn step_away(&self, plan: &PlanMap, view: &AgentView, from: &[CellIdx]) -> Option<Action> {
+        if from.is_empty() {
+            return None;
+        }
+        let mut best: Option<(u32, Dir)> = None;
+        for d in Dir::ALL {
+            let Some(n) = plan.step(view.cell, d) else {
+                continue;
+            };
+            let taken = self
+                .belief
+                .mates
+                .iter()
+                .any(|m| m.cell == Some(n) && m.step + 2 >= view.step);
+            if !self.belief.free(plan, n) || taken || self.belief.threat[n as usize] {
+                continue;
+            }
+            let away: u32 = from.iter().map(|&a| plan.manhattan(a, n)).sum();
+            if best.is_none_or(|(b, _)| away > b) {
+                best = Some((away, d));
+            }
+        }
+        let (_, d) = best?;
+        Some(if d == view.dir {
+            Action::Forward1
+        } else if d == view.dir.left() {
+            Action::TurnLeft
+        } else {
+            Action::TurnRight
+        })
     }
 
     /// Waiting: turn around now and then to see what changed (a teammate may
@@ -2519,13 +2549,17 @@ impl Agent {
                 d2 > 1 && d2 <= r2 && self.belief.free(plan, c)
             })
             .collect();
+        let spare = !cells.is_empty();
         if cells.is_empty() {
             cells = disc(plan, victim, r)
                 .into_iter()
                 .filter(|&c| c != victim && self.belief.free(plan, c))
                 .collect();
         }
-        let inside = plan.dist2(view.cell, victim) <= r2;
+        let my_d2 = plan.dist2(view.cell, victim);
+        // Next to the victim I may hold the medic's only way to it: step back
+        // to a cell within the radius that is not next to it, if there is one.
+        let inside = my_d2 <= r2 && (my_d2 > 1 || !spare);
         if inside {
             if let Some(req) = req
                 && self.arrived.insert(req)
@@ -2537,6 +2571,7 @@ impl Agent {
         match self.nav(plan, view, planner, &Goal::stand(cells)) {
             Nav::Arrived => Exec::Act(Action::Still),
             Nav::Move(a) => Exec::Act(a),
+            Nav::Unreachable if my_d2 <= r2 => Exec::Act(Action::Still),
             Nav::Unreachable => {
                 let t = self.task.clone();
                 self.set_cooldown(&t, step + 200);
@@ -2598,11 +2633,15 @@ impl Agent {
             self.route_goal = None;
         }
         let t = c.target.expect("set above");
-        self.carried = Some(c);
         let cells = self.zone_cells(plan, t);
         if cells.is_empty() {
+            // No zone of that type on this map (or a mistaken type): try another.
+            c.tried[t.index()] = true;
+            c.target = None;
+            self.carried = Some(c);
             return Exec::Act(Action::Still);
         }
+        self.carried = Some(c);
         match self.nav(plan, view, planner, &Goal::face(cells)) {
             Nav::Arrived => Exec::Act(Action::Toggle),
             Nav::Move(a) => Exec::Act(a),
