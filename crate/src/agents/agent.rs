@@ -487,8 +487,18 @@ impl Agent {
         self.waiting = None;
     }
 
-    fn set_cooldown(&mut self, task: &Task, until: u32) {
-        self.cooldown.insert(task.key(), until);
+    /// The current task is not taken up again before `until`.
+    fn cool_task(&mut self, until: u32) {
+        self.cooldown.insert(self.task.key(), until);
+    }
+
+    /// Gives the current task up until `until`, declining the request it served.
+    fn give_up(&mut self, until: u32, req: Option<MsgId>, out: &mut Outbox) -> Exec {
+        self.cool_task(until);
+        if let Some(req) = req {
+            out.post(None, MsgKind::Decline { request: req });
+        }
+        Exec::Done
     }
 
     fn cooling(&self, key: (u8, u32), step: u32) -> bool {
@@ -652,8 +662,7 @@ impl Agent {
                     action: Action::PickUp,
                     reason: Refusal::WrongRole,
                 } => {
-                    let t = self.task.clone();
-                    self.set_cooldown(&t, view.step + 400);
+                    self.cool_task(view.step + 400);
                     self.end_task(view.step);
                 }
                 OwnEvent::Collapse { cell } => {
@@ -1722,7 +1731,6 @@ impl Agent {
     ) -> Exec {
         let step = view.step;
         if self.stuck >= 4 || step > self.task_since + 1500 {
-            let t = self.task.clone();
             *self
                 .stats
                 .entry(if self.stuck >= 4 {
@@ -1731,13 +1739,8 @@ impl Agent {
                     "abandoned: timeout"
                 })
                 .or_insert(0) += 1;
-            self.set_cooldown(&t, step + 150);
-            if let Some(req) = t.request()
-                && self.holds(view, req)
-            {
-                out.post(None, MsgKind::Decline { request: req });
-            }
-            return Exec::Done;
+            let req = self.task.request().filter(|&req| self.holds(view, req));
+            return self.give_up(step + 150, req, out);
         }
         match self.task.clone() {
             Task::Idle => Exec::Act(self.park(plan, view, planner)),
@@ -1771,8 +1774,7 @@ impl Agent {
                     }
                     Nav::Move(a) => Exec::Act(a),
                     Nav::Unreachable => {
-                        let t = self.task.clone();
-                        self.set_cooldown(&t, step + 200);
+                        self.cool_task(step + 200);
                         Exec::Done
                     }
                 }
@@ -1793,19 +1795,11 @@ impl Agent {
                         if let Some(req) = req {
                             out.post(None, MsgKind::Done { request: req });
                         }
-                        let t = self.task.clone();
-                        self.set_cooldown(&t, step + 300);
+                        self.cool_task(step + 300);
                         Exec::Done
                     }
                     Nav::Move(a) => Exec::Act(a),
-                    Nav::Unreachable => {
-                        let t = self.task.clone();
-                        self.set_cooldown(&t, step + 200);
-                        if let Some(req) = req {
-                            out.post(None, MsgKind::Decline { request: req });
-                        }
-                        Exec::Done
-                    }
+                    Nav::Unreachable => self.give_up(step + 200, req, out),
                 }
             }
             Task::Escort { mate } => {
@@ -1829,8 +1823,7 @@ impl Agent {
                     Nav::Move(a) => Exec::Act(a),
                     Nav::Arrived => Exec::Act(Action::Still),
                     Nav::Unreachable => {
-                        let t = self.task.clone();
-                        self.set_cooldown(&t, step + 60);
+                        self.cool_task(step + 60);
                         Exec::Done
                     }
                 }
@@ -1866,8 +1859,7 @@ impl Agent {
                 out.post(None, MsgKind::Done { request: req });
             }
             this.belief.sos.retain(|&(c, _)| c != cell);
-            let t = this.task.clone();
-            this.set_cooldown(&t, step + 40);
+            this.cool_task(step + 40);
             Exec::Done
         };
         // The rubble the teammate said closes it in, where not yet seen cleared.
@@ -1887,8 +1879,7 @@ impl Agent {
             .unwrap_or_default();
         if req.is_some() && !view.requests.iter().any(|r| Some(r.msg.id) == req) {
             // The teammate said it is free (or gave up).
-            let t = self.task.clone();
-            self.set_cooldown(&t, step + 40);
+            self.cool_task(step + 40);
             return Exec::Done;
         }
         let near = self.belief.seen[mc as usize] + 20 > step + 1;
@@ -1950,14 +1941,7 @@ impl Agent {
                 self.route_goal = None;
                 Exec::Act(self.look_around(view))
             }
-            Nav::Unreachable => {
-                let t = self.task.clone();
-                self.set_cooldown(&t, step + 100);
-                if let Some(req) = req {
-                    out.post(None, MsgKind::Decline { request: req });
-                }
-                Exec::Done
-            }
+            Nav::Unreachable => self.give_up(step + 100, req, out),
         }
     }
 
@@ -2410,8 +2394,7 @@ impl Agent {
                         // The helper is far: do something else meanwhile and come
                         // back when it says it is there (the request stays open).
                         let back = eta.map_or(120, |e| (e as u32).clamp(20, 200));
-                        let t = self.task.clone();
-                        self.set_cooldown(&t, step + back);
+                        self.cool_task(step + back);
                         self.deferred.insert(victim);
                         return Exec::Done;
                     }
@@ -2420,8 +2403,7 @@ impl Agent {
                         + eta.map_or(0.0, |e| e.min(self.params.gather_patience as f64));
                     if f64::from(step - since) > patience {
                         // Nobody came: leave it for later.
-                        let t = self.task.clone();
-                        self.set_cooldown(&t, step + 200);
+                        self.cool_task(step + 200);
                         self.cancel_gather(victim, out);
                         return Exec::Done;
                     }
@@ -2436,8 +2418,7 @@ impl Agent {
             }
             Nav::Move(a) => Exec::Act(a),
             Nav::Unreachable => {
-                let t = self.task.clone();
-                self.set_cooldown(&t, step + 250);
+                self.cool_task(step + 250);
                 self.cancel_gather(victim, out);
                 if plan.agent_with(Role::Engineer).is_some() {
                     let v = if v.critical() {
@@ -2533,12 +2514,7 @@ impl Agent {
             return Exec::Done;
         }
         if step > self.task_since + 3 * self.params.gather_patience {
-            let t = self.task.clone();
-            self.set_cooldown(&t, step + 200);
-            if let Some(req) = req {
-                out.post(None, MsgKind::Decline { request: req });
-            }
-            return Exec::Done;
+            return self.give_up(step + 200, req, out);
         }
         let r = plan.critical_radius;
         let r2 = r * r;
@@ -2572,14 +2548,7 @@ impl Agent {
             Nav::Arrived => Exec::Act(Action::Still),
             Nav::Move(a) => Exec::Act(a),
             Nav::Unreachable if my_d2 <= r2 => Exec::Act(Action::Still),
-            Nav::Unreachable => {
-                let t = self.task.clone();
-                self.set_cooldown(&t, step + 200);
-                if let Some(req) = req {
-                    out.post(None, MsgKind::Decline { request: req });
-                }
-                Exec::Done
-            }
+            Nav::Unreachable => self.give_up(step + 200, req, out),
         }
     }
 
