@@ -3,6 +3,7 @@
 use crate::camera::{self, Mat4};
 use crate::gfx::Gfx;
 use crate::keys::{self, KeyCommand};
+use crate::pace::{Clock, FramePerf};
 use crate::render::{View, Viewport};
 use crate::scene::{self, EYE_HEIGHT, Instance, Memory};
 use crate::session::Session;
@@ -59,6 +60,25 @@ pub(crate) fn show(id: &str, visible: bool) {
     }
 }
 
+/// Publishes the phase and step on `#status`; returns the phase's name and the
+/// countdown of the current stage ("m:ss"), for the caller's status text.
+pub(crate) fn status(sim: &GridSim) -> (&'static str, String) {
+    let phase = match sim.phase() {
+        Phase::Planning => "planning",
+        Phase::Mission => "mission",
+        Phase::Ended => "ended",
+    };
+    let step = sim.step_count();
+    set_attr("status", "data-phase", phase);
+    set_attr("status", "data-step", &step.to_string());
+    let left = match sim.phase() {
+        Phase::Planning => sim.planning_steps() - step,
+        _ => sim.total_steps().saturating_sub(step),
+    };
+    let secs = left / HZ;
+    (phase, format!("{}:{:02}", secs / 60, secs % 60))
+}
+
 pub(crate) fn now() -> f64 {
     window().performance().map_or(0.0, |p| p.now())
 }
@@ -95,9 +115,7 @@ struct Game {
     obs: CompactObs,
     mem: Memory,
     queued: AgentInput,
-    acc: f64,
-    last_t: Option<f64>,
-    speed: f64,
+    clock: Clock,
     prev_pose: (CellIdx, u8),
     boxes_fp: Vec<Instance>,
     boxes_map: Vec<Instance>,
@@ -107,15 +125,12 @@ struct Game {
     session: Option<Session>,
     markers_shown: usize,
     labels_for: (i32, i32),
-    frames: u32,
+    /// Frame CPU time; the draw part is scene upload and wgpu calls, the rest
+    /// simulation and HUD.
+    perf: FramePerf,
     drawn: u32,
-    cpu_ms_sum: f64,
-    cpu_ms_max: f64,
-    /// CPU time in `draw` (scene upload and wgpu calls), the rest is simulation and HUD.
-    draw_ms_sum: f64,
     /// Bumped whenever the boxes change (the renderer re-uploads them).
     scene_key: u64,
-    steady_ms_sum: f64,
     ended_shown: bool,
 }
 
@@ -183,20 +198,8 @@ impl Game {
 
     fn hud(&mut self) {
         let sim = &self.sim;
-        let phase = match sim.phase() {
-            Phase::Planning => "planning",
-            Phase::Mission => "mission",
-            Phase::Ended => "ended",
-        };
-        let step = sim.step_count();
-        set_attr("status", "data-phase", phase);
-        set_attr("status", "data-step", &step.to_string());
-        let left = match sim.phase() {
-            Phase::Planning => sim.planning_steps() - step,
-            _ => sim.total_steps().saturating_sub(step),
-        };
-        let secs = left / HZ;
-        set_text("status", &format!("{phase} {}:{:02}", secs / 60, secs % 60));
+        let (phase, clock) = status(sim);
+        set_text("status", &format!("{phase} {clock}"));
         set_text("score", &sim.score().to_string());
         let a = &sim.agents()[self.me];
         let (r, c) = sim.building().row_col(a.cell);
@@ -266,56 +269,18 @@ impl Game {
 
     fn frame(&mut self, t: f64) {
         let t0 = now();
-        let dt = self.last_t.map_or(0.0, |l| (t - l).clamp(0.0, 1000.0));
-        self.last_t = Some(t);
-        let mut stepped = false;
-        if self.sim.phase() != Phase::Ended {
-            self.acc += dt * self.speed;
-            let mut n = 0;
-            while self.acc >= STEP_MS && n < MAX_STEPS_PER_FRAME {
-                self.acc -= STEP_MS;
-                self.step();
-                n += 1;
-                stepped = true;
-            }
-            if n == MAX_STEPS_PER_FRAME {
-                self.acc = 0.0;
-            }
+        let due = self.clock.due(t, self.sim.phase() != Phase::Ended);
+        for _ in 0..due {
+            self.step();
         }
-        if stepped {
+        if due > 0 {
             self.refresh();
             self.hud();
         }
         let t1 = now();
         self.draw();
-        let ms = now() - t0;
-        self.draw_ms_sum += now() - t1;
-        self.frames += 1;
-        // Steady state: after the first 30 frames (shader compilation, first uploads).
-        if self.frames > 30 {
-            self.steady_ms_sum += ms;
-        }
-        self.cpu_ms_sum += ms;
-        self.cpu_ms_max = self.cpu_ms_max.max(ms);
-        if self.frames == 1 {
-            set_attr("perf", "data-first-frame-ms", &format!("{:.0}", now()));
-        }
-        if self.frames.is_multiple_of(30) {
-            let avg = self.cpu_ms_sum / self.frames as f64;
-            set_attr("perf", "data-frames", &self.frames.to_string());
-            set_attr("perf", "data-frame-ms-avg", &format!("{avg:.3}"));
-            let draw = self.draw_ms_sum / self.frames as f64;
-            set_attr("perf", "data-draw-ms-avg", &format!("{draw:.3}"));
-            if self.frames > 30 {
-                let steady = self.steady_ms_sum / (self.frames - 30) as f64;
-                set_attr("perf", "data-steady-frame-ms-avg", &format!("{steady:.3}"));
-            }
-            set_attr(
-                "perf",
-                "data-frame-ms-max",
-                &format!("{:.3}", self.cpu_ms_max),
-            );
-        }
+        let end = now();
+        self.perf.record(end - t0, end - t1, end);
     }
 
     fn camera(&self, aspect: f32) -> Mat4 {
@@ -323,7 +288,7 @@ impl Game {
         let t = if self.sim.phase() == Phase::Ended {
             1.0
         } else {
-            (self.acc / STEP_MS).clamp(0.0, 1.0) as f32
+            self.clock.fraction()
         };
         let centre = |c: CellIdx| ((c as usize % w) as f32 + 0.5, (c as usize / w) as f32 + 0.5);
         let (cell, dir) = self.pose();
@@ -563,9 +528,7 @@ async fn run(p: Params) -> Result<(), String> {
         obs,
         mem,
         queued: AgentInput::default(),
-        acc: 0.0,
-        last_t: None,
-        speed: p.speed,
+        clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
         prev_pose,
         boxes_fp: Vec::new(),
         boxes_map: Vec::new(),
@@ -574,13 +537,9 @@ async fn run(p: Params) -> Result<(), String> {
         session,
         markers_shown: usize::MAX,
         labels_for: (0, 0),
-        frames: 0,
+        perf: FramePerf::default(),
         drawn: 0,
-        cpu_ms_sum: 0.0,
-        cpu_ms_max: 0.0,
-        draw_ms_sum: 0.0,
         scene_key: 1,
-        steady_ms_sum: 0.0,
         ended_shown: false,
     };
     game.refresh();

@@ -7,6 +7,7 @@ use crate::app::{doc, el, now, set_attr, set_text, show, window};
 use crate::camera;
 use crate::gfx::Gfx;
 use crate::graph_scene::{self, role_label};
+use crate::pace::{Clock, FramePerf};
 use crate::render::{View, Viewport};
 use crate::scene::Instance;
 use std::cell::RefCell;
@@ -22,6 +23,8 @@ use web_sys::HtmlCanvasElement;
 /// Wall time of one graph step at speed 1 (a macro action: a move between rooms).
 const GRAPH_STEP_MS: f64 = 500.0;
 const ACTION_LINES: u32 = 24;
+/// Most graph steps run in one animation frame.
+const MAX_STEPS_PER_FRAME: u32 = 50;
 
 struct GraphGame {
     env: GraphEnv,
@@ -30,15 +33,12 @@ struct GraphGame {
     pos: Vec<(f32, f32)>,
     plan: Vec<Instance>,
     boxes: Vec<Instance>,
-    speed: f64,
-    acc: f64,
-    last_t: Option<f64>,
+    clock: Clock,
     gfx: Gfx,
     /// The region's bounding box on the plan (x0, z0, w, h), with a margin.
     bbox: (f32, f32, f32, f32),
     scene_key: u64,
-    frames: u32,
-    cpu_ms_sum: f64,
+    perf: FramePerf,
 }
 
 fn action_line(text: &str) {
@@ -126,23 +126,20 @@ impl GraphGame {
 
     fn frame(&mut self, t: f64) {
         let t0 = now();
-        let dt = self.last_t.map_or(0.0, |l| (t - l).clamp(0.0, 1000.0));
-        self.last_t = Some(t);
-        if !self.env.is_done() {
-            self.acc += dt * self.speed;
-            let mut n = 0;
-            let mut stepped = false;
-            while self.acc >= GRAPH_STEP_MS && n < 50 && !self.env.is_done() {
-                self.acc -= GRAPH_STEP_MS;
-                self.step();
-                n += 1;
-                stepped = true;
+        let due = self.clock.due(t, !self.env.is_done());
+        let mut stepped = false;
+        for _ in 0..due {
+            if self.env.is_done() {
+                break;
             }
-            if stepped {
-                self.rebuild();
-                self.hud();
-            }
+            self.step();
+            stepped = true;
         }
+        if stepped {
+            self.rebuild();
+            self.hud();
+        }
+        let t1 = now();
         if let Some((cw, ch)) = self.gfx.prepare() {
             let (w, h) = (cw as f32, ch as f32);
             let (x0, z0, bw, bh) = self.bbox;
@@ -160,16 +157,8 @@ impl GraphGame {
             }];
             self.gfx.draw((cw, ch), &views);
         }
-        self.frames += 1;
-        self.cpu_ms_sum += now() - t0;
-        if self.frames == 1 {
-            set_attr("perf", "data-first-frame-ms", &format!("{:.0}", now()));
-        }
-        if self.frames.is_multiple_of(30) {
-            set_attr("perf", "data-frames", &self.frames.to_string());
-            let avg = self.cpu_ms_sum / self.frames as f64;
-            set_attr("perf", "data-frame-ms-avg", &format!("{avg:.3}"));
-        }
+        let end = now();
+        self.perf.record(end - t0, end - t1, end);
     }
 }
 
@@ -248,14 +237,11 @@ async fn run(p: Params) -> Result<(), String> {
         pos,
         plan,
         boxes: Vec::new(),
-        speed: p.speed,
-        acc: 0.0,
-        last_t: None,
+        clock: Clock::new(GRAPH_STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
         gfx,
         bbox,
         scene_key: 0,
-        frames: 0,
-        cpu_ms_sum: 0.0,
+        perf: FramePerf::default(),
     };
     g.rebuild();
     g.hud();

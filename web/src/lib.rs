@@ -16,6 +16,8 @@ pub mod gpu;
 #[cfg(target_arch = "wasm32")]
 pub mod graph_mode;
 #[cfg(target_arch = "wasm32")]
+mod pace;
+#[cfg(target_arch = "wasm32")]
 pub mod render;
 #[cfg(target_arch = "wasm32")]
 pub mod watch;

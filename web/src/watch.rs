@@ -4,10 +4,11 @@
 //! that follows a chosen agent (or is hidden).
 
 use crate::app::{
-    MAX_STEPS_PER_FRAME, chat_line, doc, el, now, set_attr, set_text, show, unix_ms, window,
+    MAX_STEPS_PER_FRAME, chat_line, doc, el, now, set_attr, set_text, show, status, unix_ms, window,
 };
 use crate::camera::{self, Mat4};
 use crate::gfx::Gfx;
+use crate::pace::{Clock, FramePerf};
 use crate::render::{View, Viewport};
 use crate::scene::{self, EYE_HEIGHT, Instance, Memory};
 use crate::session::Session;
@@ -36,16 +37,12 @@ struct Watch {
     follow: Option<usize>,
     paused: bool,
     step_once: u32,
-    speed: f64,
-    acc: f64,
-    last_t: Option<f64>,
+    clock: Clock,
     prev: [(CellIdx, u8); N_AGENTS],
     session: Option<Session>,
     gfx: Gfx,
-    frames: u32,
+    perf: FramePerf,
     drawn: u32,
-    cpu_ms_sum: f64,
-    cpu_ms_max: f64,
     ended_shown: bool,
     scene_key: u64,
 }
@@ -123,24 +120,9 @@ impl Watch {
 
     fn hud(&mut self) {
         let sim = &self.sim;
-        let phase = match sim.phase() {
-            Phase::Planning => "planning",
-            Phase::Mission => "mission",
-            Phase::Ended => "ended",
-        };
-        let step = sim.step_count();
-        set_attr("status", "data-phase", phase);
-        set_attr("status", "data-step", &step.to_string());
-        let left = match sim.phase() {
-            Phase::Planning => sim.planning_steps() - step,
-            _ => sim.total_steps().saturating_sub(step),
-        };
-        let secs = left / HZ;
+        let (phase, clock) = status(sim);
         let paused = if self.paused { " (paused)" } else { "" };
-        set_text(
-            "status",
-            &format!("{phase} {}:{:02}{paused}", secs / 60, secs % 60),
-        );
+        set_text("status", &format!("{phase} {clock}{paused}"));
         set_text("score", &sim.score().to_string());
         let tasks: Vec<String> = (0..N_AGENTS)
             .map(|i| {
@@ -180,53 +162,30 @@ impl Watch {
 
     fn frame(&mut self, t: f64) {
         let t0 = now();
-        let dt = self.last_t.map_or(0.0, |l| (t - l).clamp(0.0, 1000.0));
-        self.last_t = Some(t);
+        let running = self.sim.phase() != Phase::Ended;
         let mut stepped = false;
-        if self.sim.phase() != Phase::Ended {
-            if self.paused {
-                self.acc = 0.0;
-                if self.step_once > 0 {
-                    self.step_once -= 1;
-                    self.step();
-                    stepped = true;
-                }
-            } else {
-                self.acc += dt * self.speed;
-                let mut n = 0;
-                while self.acc >= STEP_MS && n < MAX_STEPS_PER_FRAME {
-                    self.acc -= STEP_MS;
-                    self.step();
-                    n += 1;
-                    stepped = true;
-                }
-                if n == MAX_STEPS_PER_FRAME {
-                    self.acc = 0.0;
-                }
+        if running && self.paused {
+            self.clock.hold();
+            if self.step_once > 0 {
+                self.step_once -= 1;
+                self.step();
+                stepped = true;
             }
+        }
+        // A paused clock keeps its frame time so resuming starts from now.
+        let due = self.clock.due(t, running && !self.paused);
+        for _ in 0..due {
+            self.step();
+            stepped = true;
         }
         if stepped {
             self.refresh();
             self.hud();
         }
+        let t1 = now();
         self.draw();
-        let ms = now() - t0;
-        self.frames += 1;
-        self.cpu_ms_sum += ms;
-        self.cpu_ms_max = self.cpu_ms_max.max(ms);
-        if self.frames == 1 {
-            set_attr("perf", "data-first-frame-ms", &format!("{:.0}", now()));
-        }
-        if self.frames.is_multiple_of(30) {
-            let avg = self.cpu_ms_sum / self.frames as f64;
-            set_attr("perf", "data-frames", &self.frames.to_string());
-            set_attr("perf", "data-frame-ms-avg", &format!("{avg:.3}"));
-            set_attr(
-                "perf",
-                "data-frame-ms-max",
-                &format!("{:.3}", self.cpu_ms_max),
-            );
-        }
+        let end = now();
+        self.perf.record(end - t0, end - t1, end);
     }
 
     fn camera(&self, i: usize, aspect: f32) -> Mat4 {
@@ -234,7 +193,7 @@ impl Watch {
         let t = if self.paused || self.sim.phase() == Phase::Ended {
             1.0
         } else {
-            (self.acc / STEP_MS).clamp(0.0, 1.0) as f32
+            self.clock.fraction()
         };
         let centre = |c: CellIdx| ((c as usize % w) as f32 + 0.5, (c as usize / w) as f32 + 0.5);
         let a = &self.sim.agents()[i];
@@ -360,16 +319,12 @@ async fn run(p: Params) -> Result<(), String> {
         follow,
         paused: false,
         step_once: 0,
-        speed: p.speed,
-        acc: 0.0,
-        last_t: None,
+        clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
         prev,
         session,
         gfx,
-        frames: 0,
+        perf: FramePerf::default(),
         drawn: 0,
-        cpu_ms_sum: 0.0,
-        cpu_ms_max: 0.0,
         ended_shown: false,
         scene_key: 1,
         sim,
@@ -439,7 +394,7 @@ fn install(w: Rc<RefCell<Watch>>, log_name: String) {
             .and_then(|t| t.dyn_into::<HtmlSelectElement>().ok())
         {
             let v: f64 = s.value().parse().unwrap_or(1.0);
-            g.borrow_mut().speed = v.clamp(0.05, 1000.0);
+            g.borrow_mut().clock.speed = v.clamp(0.05, 1000.0);
         }
     });
     let g = w.clone();
