@@ -105,13 +105,8 @@ pub fn encode_cell(sim: &GridSim, c: CellIdx, viewer: Option<Role>) -> [u8; CHAN
         e[DIR] = agent.dir as u8 + 1;
         e[CARRIED] = agent.carrying.map_or(0, |v| victim_code(sim, v, viewer));
     }
-    e[MARKER] = marker_code(sim, c);
+    e[MARKER] = sim.marker_code(c);
     e
-}
-
-fn marker_code(sim: &GridSim, c: CellIdx) -> u8 {
-    sim.marker_at(c)
-        .map_or(0, |(k, placer)| k as u8 | ((placer + 1) << 4))
 }
 
 /// The compact observation of one agent: the cells it sees and their
@@ -139,7 +134,7 @@ impl GridSim {
             out.markers.extend(
                 self.marker_cells()
                     .iter()
-                    .map(|&c| (c, marker_code(self, c))),
+                    .map(|&c| (c, self.marker_code(c))),
             );
         }
     }

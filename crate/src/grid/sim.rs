@@ -418,6 +418,11 @@ impl GridSim {
         let m = self.markers[cell as usize];
         MarkerKind::from_code(m & 0x0f).map(|k| (k, (m >> 4) - 1))
     }
+    /// Marker at a cell in the observation's encoding (channel `MARKER` of
+    /// `grid::obs`): kind in the low 4 bits, placer + 1 in the high 4; 0 none.
+    pub fn marker_code(&self, cell: CellIdx) -> u8 {
+        self.markers[cell as usize]
+    }
     /// Cells holding a marker, in placement order.
     pub fn marker_cells(&self) -> &[CellIdx] {
         &self.marker_cells
@@ -834,22 +839,15 @@ impl GridSim {
         {
             let vt = self.victims[v as usize].victim_type;
             let zone = self.zone_type[fk] - 1;
-            if zone as usize != vt.index() {
-                self.push(
-                    Some(i),
-                    f,
-                    EventKind::VictimEvacuated {
-                        victim: v,
-                        victim_type: vt,
-                        zone,
-                        success: false,
-                        points: 0,
-                    },
-                );
-                return self.refuse(i, Action::Toggle, Refusal::WrongZone);
-            }
-            if self.victims[v as usize].state != VictimState::Stabilized {
+            let refusal = if zone as usize != vt.index() {
+                Some(Refusal::WrongZone)
+            } else if self.victims[v as usize].state != VictimState::Stabilized {
                 // A relocated, unstabilized regular victim cannot be scored.
+                Some(Refusal::Nothing)
+            } else {
+                None
+            };
+            if let Some(reason) = refusal {
                 self.push(
                     Some(i),
                     f,
@@ -861,7 +859,7 @@ impl GridSim {
                         points: 0,
                     },
                 );
-                return self.refuse(i, Action::Toggle, Refusal::Nothing);
+                return self.refuse(i, Action::Toggle, reason);
             }
             let points = self.points(vt);
             self.score += points;
