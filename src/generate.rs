@@ -16,9 +16,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
-use usar_core::agents::{AgentParams, Players, mean_ci95, play, sealed_starts};
+use usar_core::agents::{AgentParams, Players, play, sealed_starts};
 use usar_core::grid::{GridConfig, GridSim, Randomization};
 use usar_core::log::{MS_PER_STEP, PlayerSpec, Recorder, StopReason};
+use usar_core::stats::mean_ci95;
 
 /// Start of the synthetic clock: 2024-01-01T00:00:00Z.
 pub const START_UNIX_MS: i64 = 1_704_067_200_000;
@@ -160,12 +161,12 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     let seconds = started.elapsed().as_secs_f64();
     let steps: u64 = results.iter().map(|r| u64::from(r.1)).sum();
     let scores: Vec<f64> = results.iter().map(|r| f64::from(r.0)).collect();
-    let (m1_mean, m1_ci95) = mean_ci95(&scores);
+    let m1 = mean_ci95(&scores);
     let summary = Summary {
         episodes: args.episodes,
         steps_per_sec: steps as f64 / seconds.max(1e-9),
-        m1_mean,
-        m1_ci95,
+        m1_mean: m1.mean,
+        m1_ci95: m1.ci95,
         mission: config.mission.clone(),
         region: config.region,
         steps,
@@ -320,20 +321,20 @@ fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
                 playable = runs.iter().filter(|r| r.1 == 0).map(|r| r.0).collect();
             }
         }
-        let (pm, pc) = mean_ci95(&playable);
+        let p = mean_ci95(&playable);
         let row = EvalRow {
             setting: name.to_string(),
             mission: config.mission.clone(),
             region: config.region.clone(),
             episodes: n,
             max_m1,
-            m1_mean: means[0].0,
-            m1_ci95: means[0].1,
-            random_m1_mean: means[1].0,
-            random_m1_ci95: means[1].1,
+            m1_mean: means[0].mean,
+            m1_ci95: means[0].ci95,
+            random_m1_mean: means[1].mean,
+            random_m1_ci95: means[1].ci95,
             playable_episodes: playable.len(),
-            playable_m1_mean: pm,
-            playable_m1_ci95: pc,
+            playable_m1_mean: p.mean,
+            playable_m1_ci95: p.ci95,
         };
         if args.json {
             println!("{}", serde_json::to_string(&row)?);

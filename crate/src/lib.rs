@@ -12,7 +12,9 @@ pub mod grid;
 pub mod log;
 pub mod map;
 pub mod region;
+pub mod role;
 pub mod seed;
+pub mod stats;
 
 #[cfg(all(test, target_arch = "wasm32"))]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);

@@ -188,10 +188,7 @@ impl PlayerSpec {
     /// Three software players named by role and index (`medic-0`, `engineer-1`, …).
     pub fn ai_team(config: &GridConfig) -> [PlayerSpec; N_AGENTS] {
         std::array::from_fn(|i| {
-            PlayerSpec::new(
-                PlayerKind::Ai,
-                format!("{}-{i}", role_name(config.roles[i])),
-            )
+            PlayerSpec::new(PlayerKind::Ai, format!("{}-{i}", config.roles[i].name()))
         })
     }
 }
@@ -727,14 +724,6 @@ pub fn hash_hex(hash: u64) -> String {
 }
 
 // ----- building messages from the simulator -----
-
-fn role_name(role: Role) -> &'static str {
-    match role {
-        Role::Medic => "medic",
-        Role::Engineer => "engineer",
-        Role::Transporter => "transporter",
-    }
-}
 
 fn victim_label(t: VictimType, saved: bool) -> String {
     let t = match t {
@@ -1410,7 +1399,7 @@ fn json<T: Serialize>(v: &T) -> String {
 /// The first difference between a recorded and a re-simulated state.
 fn state_difference(sim: &GridSim, rec: &StateData, exp: &StateData) -> Option<String> {
     for (i, (r, e)) in rec.players.iter().zip(&exp.players).enumerate() {
-        let who = format!("agent {i} ({})", role_name(sim.agents()[i].role));
+        let who = format!("agent {i} ({})", sim.agents()[i].role.name());
         if (r.x, r.z) != (e.x, e.z) {
             return Some(format!(
                 "{who} position: recorded x={} z={}, replayed x={} z={}",
@@ -1511,8 +1500,8 @@ pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
                 format!(
                     "data.players[{i}]: agent {} with role {} does not match agent {i} of the config ({})",
                     p.agent,
-                    role_name(p.role),
-                    role_name(start.config.roles[i])
+                    p.role.name(),
+                    start.config.roles[i].name()
                 ),
             ));
         }

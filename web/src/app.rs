@@ -1,5 +1,6 @@
 //! The solo-mode page: clock, input, simulation, HUD and rendering.
 
+use crate::Params;
 use crate::camera::{self, Mat4};
 use crate::gfx::Gfx;
 use crate::keys::{self, KeyCommand};
@@ -7,7 +8,6 @@ use crate::pace::{Clock, FramePerf};
 use crate::render::{View, Viewport};
 use crate::scene::{self, EYE_HEIGHT, Instance, Memory};
 use crate::session::Session;
-use crate::{Params, role_name};
 use std::cell::RefCell;
 use std::rc::Rc;
 use usar_core::agents::{AgentParams, MsgKind, Team};
@@ -165,7 +165,7 @@ impl Game {
             let me = self.me as u8;
             for line in team.chat() {
                 if line.from as usize != self.me {
-                    let from = role_name(self.sim.agents()[line.from as usize].role);
+                    let from = self.sim.agents()[line.from as usize].role.name();
                     chat_line(from, &line.text);
                     if line.to.contains(&me) {
                         advisor_line(&format!("{from} asks you: {}", line.text));
@@ -471,15 +471,15 @@ async fn run(p: Params) -> Result<(), String> {
         ..Default::default()
     };
     // The participant plays agent 0 in its chosen role; teammates take the other two.
-    let others: Vec<_> = usar_core::grid::Role::ALL
+    let others: Vec<_> = usar_core::role::Role::ALL
         .into_iter()
         .filter(|&r| r != p.role)
         .collect();
     config.roles = [p.role, others[0], others[1]];
     let mut sim = GridSim::new(config, p.seed).map_err(|e| e.to_string())?;
     let me = 0;
-    set_text("role", role_name(p.role));
-    set_attr("role", "data-role", role_name(p.role));
+    set_text("role", p.role.name());
+    set_attr("role", "data-role", p.role.name());
     set_text("mission", &sim.mission().name.clone());
     let team = match Team::try_new(&sim, AgentParams::default()) {
         Ok(t) => {
@@ -507,7 +507,7 @@ async fn run(p: Params) -> Result<(), String> {
     let session = match Session::new(
         &sim,
         Some(me),
-        &format!("{} (you)", role_name(p.role)),
+        &format!("{} (you)", p.role.name()),
         unix_ms(),
     ) {
         Ok(s) => Some(s),
@@ -545,7 +545,7 @@ async fn run(p: Params) -> Result<(), String> {
     game.refresh();
     game.hud();
     let game = Rc::new(RefCell::new(game));
-    install_keys(game.clone(), role_name(p.role));
+    install_keys(game.clone(), p.role.name());
     install_download(
         game.clone(),
         format!("usar-session-{}-seed{}.jsonl", p.mission, p.seed),

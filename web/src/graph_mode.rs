@@ -6,7 +6,7 @@ use crate::Params;
 use crate::app::{doc, el, now, set_attr, set_text, show, window};
 use crate::camera;
 use crate::gfx::Gfx;
-use crate::graph_scene::{self, role_label};
+use crate::graph_scene;
 use crate::pace::{Clock, FramePerf};
 use crate::render::{View, Viewport};
 use crate::scene::Instance;
@@ -64,7 +64,7 @@ impl GraphGame {
         let step = self.env.step_count() + 1;
         let mut lines = Vec::new();
         for (a, &act) in self.actions.iter().enumerate() {
-            let who = role_label(self.env.role(a));
+            let who = self.env.role(a).name();
             let from = &map.nodes()[self.env.agent_node(a) as usize].name;
             let what = match Action::from_index(act, g) {
                 Some(Action::Move(n)) => format!("{from} → {}", map.nodes()[n as usize].name),
@@ -78,7 +78,7 @@ impl GraphGame {
             return;
         }
         for e in self.env.events() {
-            let who = role_label(self.env.role(e.agent as usize));
+            let who = self.env.role(e.agent as usize).name();
             let t = |v: usar_core::map::VictimType| ["A", "B", "C"][v.index()];
             let what = match e.kind {
                 EventKind::RubbleCleared => "cleared rubble".to_string(),
@@ -109,7 +109,7 @@ impl GraphGame {
                 let n = self.env.agent_node(a) as usize;
                 format!(
                     "{} in {}",
-                    role_label(self.env.role(a)),
+                    self.env.role(a).name(),
                     self.env.map().nodes()[n].name
                 )
             })

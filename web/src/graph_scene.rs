@@ -14,14 +14,6 @@ pub fn role_code(r: Role) -> u8 {
     }
 }
 
-pub fn role_label(r: Role) -> &'static str {
-    match r {
-        Role::Medic => "medic",
-        Role::Engineer => "engineer",
-        Role::Transporter => "transporter",
-    }
-}
-
 /// Where each node is drawn, in cell coordinates of `b` (x east, z south):
 /// the centre of its walkable cells' bounding box.
 pub fn layout(b: &Building, map: &GraphMap) -> Vec<(f32, f32)> {

@@ -22,7 +22,7 @@ pub mod render;
 #[cfg(target_arch = "wasm32")]
 pub mod watch;
 
-use usar_core::grid::Role;
+use usar_core::role::Role;
 
 /// Page parameters from the URL query.
 #[derive(Clone, Debug, PartialEq)]
@@ -52,13 +52,7 @@ impl Params {
             match k {
                 "mode" => p.mode = v.to_string(),
                 "mission" => p.mission = v.to_string(),
-                "role" => {
-                    p.role = match v {
-                        "engineer" => Role::Engineer,
-                        "transporter" => Role::Transporter,
-                        _ => Role::Medic,
-                    }
-                }
+                "role" => p.role = Role::from_name(v).unwrap_or(Role::Medic),
                 "region" => p.region = v.to_string(),
                 "seed" => p.seed = v.parse().unwrap_or(1),
                 "speed" => {
@@ -73,14 +67,6 @@ impl Params {
             }
         }
         p
-    }
-}
-
-pub fn role_name(r: Role) -> &'static str {
-    match r {
-        Role::Medic => "medic",
-        Role::Engineer => "engineer",
-        Role::Transporter => "transporter",
     }
 }
 

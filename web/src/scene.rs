@@ -393,7 +393,7 @@ pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
     let who = e
         .agent
         .and_then(|a| sim.agents().get(a as usize))
-        .map_or("—", |a| crate::role_name(a.role));
+        .map_or("—", |a| a.role.name());
     let t = |v: usar_core::map::VictimType| match v.index() {
         0 => "A",
         1 => "B",
@@ -438,7 +438,7 @@ pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
             let to = sim
                 .agents()
                 .get(*to as usize)
-                .map_or("?", |a| crate::role_name(a.role));
+                .map_or("?", |a| a.role.name());
             format!("{who} handed a victim to {to}")
         }
         K::MarkerPlaced { marker } => format!("{who} placed a {marker:?} marker{room}"),

@@ -3,6 +3,7 @@
 //! event ticker, pause / single step / playback speed, and a first-person view
 //! that follows a chosen agent (or is hidden).
 
+use crate::Params;
 use crate::app::{
     MAX_STEPS_PER_FRAME, chat_line, doc, el, now, set_attr, set_text, show, status, unix_ms, window,
 };
@@ -12,7 +13,6 @@ use crate::pace::{Clock, FramePerf};
 use crate::render::{View, Viewport};
 use crate::scene::{self, EYE_HEIGHT, Instance, Memory};
 use crate::session::Session;
-use crate::{Params, role_name};
 use std::cell::RefCell;
 use std::rc::Rc;
 use usar_core::agents::{AgentParams, Team};
@@ -67,7 +67,7 @@ impl Watch {
     fn step(&mut self) {
         let inputs = self.team.act(&self.sim);
         for line in self.team.chat() {
-            let from = role_name(self.sim.agents()[line.from as usize].role);
+            let from = self.sim.agents()[line.from as usize].role.name();
             chat_line(from, &line.text);
             if let Some(s) = self.session.as_mut() {
                 s.chat(line.from as usize, &line.to, &line.text, unix_ms());
@@ -125,13 +125,7 @@ impl Watch {
         set_text("status", &format!("{phase} {clock}{paused}"));
         set_text("score", &sim.score().to_string());
         let tasks: Vec<String> = (0..N_AGENTS)
-            .map(|i| {
-                format!(
-                    "{} {}",
-                    role_name(sim.agents()[i].role),
-                    self.team.task_name(i)
-                )
-            })
+            .map(|i| format!("{} {}", sim.agents()[i].role.name(), self.team.task_name(i)))
             .collect();
         set_text("pose", &tasks.join(" · "));
         let n = sim.marker_cells().len();
@@ -334,10 +328,7 @@ async fn run(p: Params) -> Result<(), String> {
         for i in 0..N_AGENTS {
             if let Ok(o) = doc().create_element("option") {
                 let _ = o.set_attribute("value", &i.to_string());
-                o.set_text_content(Some(&format!(
-                    "follow {}",
-                    role_name(w.sim.agents()[i].role)
-                )));
+                o.set_text_content(Some(&format!("follow {}", w.sim.agents()[i].role.name())));
                 let _ = sel.append_child(&o);
             }
         }

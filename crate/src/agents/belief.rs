@@ -3,11 +3,11 @@
 use super::comms::{Message, MsgKind, RoomStatus};
 use super::plan_map::PlanMap;
 use super::view::{AgentView, OwnEvent};
-use crate::grid::config::Role;
 use crate::grid::event::{MarkerKind, SignalResult};
 use crate::grid::obs::{AGENT, CARRIED, OBJECT, STATE, object};
 use crate::grid::sim::N_AGENTS;
 use crate::map::{AreaIdx, CellIdx, VictimType};
+use crate::role::Role;
 use std::collections::BTreeMap;
 
 /// What an agent believes about one victim (keyed by the cell it lies on).

@@ -35,7 +35,7 @@ pub mod view;
 
 pub use agent::Task;
 pub use comms::{ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
-pub use eval::{EpisodeResult, Players, mean_ci95, play, run_episode, sealed_starts};
+pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use params::{AgentParams, ChatHabits, MarkerHabits, Mistakes, ParamsError};
 pub use plan_map::PlanMap;
 pub use team::{RandomTeam, Team};

@@ -9,13 +9,13 @@
 //! so they cannot read victims or rubble outside their view by construction.
 
 use super::comms::{Message, Request};
-use crate::grid::config::Role;
 use crate::grid::event::{Action, EventKind, Phase, Refusal, SignalResult};
 use crate::grid::geom::Dir;
 use crate::grid::obs::{CompactObs, encode_cell};
 use crate::grid::sim::{GridSim, N_AGENTS};
 use crate::grid::visibility::Visibility;
 use crate::map::{AreaIdx, CellIdx};
+use crate::role::Role;
 
 /// An event of the last step that concerns the agent itself.
 #[derive(Clone, Debug, PartialEq)]

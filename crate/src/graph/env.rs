@@ -15,7 +15,7 @@
 //! Node features (columns of `graph` and `state_graph`): stabilized victims A,
 //! B, C ([`F_STABILIZED`]..), unstabilized victims A, B, C ([`F_UNSTABILIZED`]..),
 //! rubble ([`F_RUBBLE`]), evacuation zone of type A, B, C present ([`F_ZONES`]..),
-//! engineers, medics, transporters present ([`F_AGENTS`]..). Counts of victims and
+//! medics, engineers, transporters present ([`F_AGENTS`]..). Counts of victims and
 //! rubble are capped at 4 and divided by 4; zones are 0/1; agents per role are
 //! divided by the team's number of agents of that role.
 //!
@@ -51,32 +51,7 @@ const COUNT_CAP: u8 = 4;
 /// Most agents a team may have.
 pub const MAX_AGENTS: usize = 16;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-#[repr(u8)]
-pub enum Role {
-    Engineer = 0,
-    Medic = 1,
-    Transporter = 2,
-}
-
-impl Role {
-    pub const ALL: [Role; 3] = [Role::Engineer, Role::Medic, Role::Transporter];
-
-    pub fn index(self) -> usize {
-        self as usize
-    }
-}
-
-impl fmt::Display for Role {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Role::Engineer => "engineer",
-            Role::Medic => "medic",
-            Role::Transporter => "transporter",
-        })
-    }
-}
+pub use crate::role::Role;
 
 /// What changes between episodes (start nodes are always random).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -21,6 +21,7 @@ use super::env::{
     ACT_CLEAN, ACT_EVACUATE, ACT_PICK, ACT_STABILIZE, ACT_STILL, EnvConfig, GraphEnv, Obs, Role,
 };
 use crate::seed::{self, SimRng, child_seed, stream};
+use crate::stats::mean_ci95;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -401,21 +402,6 @@ pub struct Evaluation {
     pub m1: Vec<u32>,
 }
 
-/// Mean, sample standard deviation and 95% CI half-width.
-pub fn mean_ci95(xs: &[f64]) -> (f64, f64, f64) {
-    let n = xs.len() as f64;
-    if xs.is_empty() {
-        return (0.0, 0.0, 0.0);
-    }
-    let mean = xs.iter().sum::<f64>() / n;
-    if xs.len() < 2 {
-        return (mean, 0.0, 0.0);
-    }
-    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
-    let sd = var.sqrt();
-    (mean, sd, 1.96 * sd / n.sqrt())
-}
-
 /// Runs `episodes` episodes (episode `k` has parent seed `child_seed(seed, k)`).
 pub fn evaluate(
     map: &Arc<GraphMap>,
@@ -451,7 +437,7 @@ pub fn evaluate(
         }
     }
     let m1f: Vec<f64> = m1.iter().map(|&v| v as f64).collect();
-    let (m1_mean, m1_std, m1_ci95) = mean_ci95(&m1f);
+    let m1s = mean_ci95(&m1f);
     let e = episodes.max(1) as f64;
     Ok(Evaluation {
         policy: policy.name().to_string(),
@@ -459,15 +445,15 @@ pub fn evaluate(
         region: map.region.clone(),
         episodes,
         seed,
-        m1_mean,
-        m1_ci95,
-        m1_std,
+        m1_mean: m1s.mean,
+        m1_ci95: m1s.ci95,
+        m1_std: m1s.sd,
         m1_max: map.m1_max(),
-        reward_mean: mean_ci95(&reward).0,
-        rubble_cleared_mean: mean_ci95(&rubble).0,
+        reward_mean: mean_ci95(&reward).mean,
+        rubble_cleared_mean: mean_ci95(&rubble).mean,
         stabilized_mean: stab.map(|v| v / e),
         evacuated_mean: evac.map(|v| v / e),
-        steps_mean: mean_ci95(&steps).0,
+        steps_mean: mean_ci95(&steps).mean,
         m1,
     })
 }
@@ -513,14 +499,5 @@ mod tests {
             random,
             evaluate(&m, &cfg, &mut RandomPolicy::new(), 5, 1).unwrap()
         );
-    }
-
-    #[test]
-    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-    fn confidence_interval() {
-        let (m, sd, ci) = mean_ci95(&[1.0, 2.0, 3.0, 4.0]);
-        assert_eq!(m, 2.5);
-        assert!((sd - 1.290_994_448_735_805_6).abs() < 1e-12);
-        assert!((ci - 1.96 * sd / 2.0).abs() < 1e-12);
     }
 }

@@ -9,46 +9,7 @@ use super::visibility::FovParams;
 use crate::map::MapError;
 use serde::{Deserialize, Serialize};
 
-/// The three roles of a team.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-#[repr(u8)]
-pub enum Role {
-    Medic = 0,
-    Engineer = 1,
-    Transporter = 2,
-}
-
-impl Role {
-    pub const ALL: [Role; 3] = [Role::Medic, Role::Engineer, Role::Transporter];
-
-    /// Speed in m/s (cells/s) when not carrying and when carrying a victim.
-    pub fn speeds(self) -> (f64, f64) {
-        match self {
-            Role::Medic => (4.317, 2.374),
-            Role::Engineer => (3.669, 2.374),
-            Role::Transporter => (5.180, 5.180),
-        }
-    }
-
-    /// The ASIST testbed's name for the role.
-    pub fn testbed_name(self) -> &'static str {
-        match self {
-            Role::Medic => "Medical_Specialist",
-            Role::Engineer => "Engineering_Specialist",
-            Role::Transporter => "Transport_Specialist",
-        }
-    }
-
-    /// Marker colour of the role in Study 3.
-    pub fn colour(self) -> &'static str {
-        match self {
-            Role::Medic => "red",
-            Role::Engineer => "blue",
-            Role::Transporter => "green",
-        }
-    }
-}
+pub use crate::role::Role;
 
 /// How much of the layout is shuffled at each reset (the thesis's levels).
 /// Agent start cells are random at every level.
