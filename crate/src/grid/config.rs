@@ -122,7 +122,10 @@ impl Default for GridConfig {
 /// A config that cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("config: {0}")]
+    /// The map error itself is the message (and its source the source), so
+    /// it is printed once both by `to_string()` and by a printer that walks
+    /// the `source()` chain (anyhow's `{:#}`).
+    #[error(transparent)]
     Map(#[from] MapError),
     #[error("config field `{field}`: {message}")]
     Invalid {
@@ -168,5 +171,35 @@ impl GridConfig {
             return bad("fov.half_angle_deg", "must be in (0, 90)");
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What anyhow's `{:#}` prints: every message of the `source()` chain, joined by `: `.
+    fn chain(e: &dyn std::error::Error) -> String {
+        let mut parts = vec![e.to_string()];
+        let mut next = e.source();
+        while let Some(s) = next {
+            parts.push(s.to_string());
+            next = s.source();
+        }
+        parts.join(": ")
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn map_errors_are_printed_once() {
+        let e = GridConfig::from_json("cfg.json", "{\"roles\": 3}").unwrap_err();
+        let ConfigError::Map(map) = &e else {
+            panic!("expected a map error, got {e:?}");
+        };
+        let text = map.to_string();
+        assert!(text.starts_with("cfg.json: "), "{text}");
+        assert_eq!(e.to_string(), text);
+        let full = chain(&e);
+        assert_eq!(full.matches(text.as_str()).count(), 1, "{full}");
     }
 }

@@ -1,0 +1,376 @@
+//! [`replay()`]: re-simulating a log and checking every step against it.
+
+use super::recorder::{event_data, players_of, state_data, stop_data};
+use super::schema::{
+    ChatData, Data, EventData, FORMAT, InterventionData, Message, StateData, StopReason, TrialStop,
+    VictimCounts, hash_hex,
+};
+use crate::grid::sim::{GridSim, HZ};
+use crate::seed::EpisodeSeeds;
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// Why a log does not replay.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ReplayError {
+    /// The log is not a well-formed trial (order, missing messages, bad config).
+    #[error("line {line}: {message}")]
+    Malformed { line: usize, message: String },
+    /// Re-simulating gives something other than what was recorded.
+    #[error("line {line}: step {step}: divergence: {what}")]
+    Divergence {
+        line: usize,
+        step: u32,
+        what: String,
+    },
+}
+
+impl ReplayError {
+    pub fn is_divergence(&self) -> bool {
+        matches!(self, ReplayError::Divergence { .. })
+    }
+
+    /// The line (message index + 1) the error is about.
+    pub fn line(&self) -> usize {
+        match self {
+            ReplayError::Malformed { line, .. } | ReplayError::Divergence { line, .. } => *line,
+        }
+    }
+}
+
+/// The outcome of a successful replay.
+#[derive(Clone, Debug)]
+pub struct ReplayReport {
+    pub trial_id: String,
+    /// Steps re-simulated.
+    pub steps: u32,
+    pub score: u32,
+    pub state_hash: u64,
+    pub evacuated: VictimCounts,
+    pub reason: StopReason,
+    /// The chat messages of the log, untouched.
+    pub chats: Vec<ChatData>,
+    /// The interventions of the log, untouched.
+    pub interventions: Vec<InterventionData>,
+    /// The simulator in its final state.
+    pub sim: GridSim,
+}
+
+impl ReplayReport {
+    pub fn state_hash_hex(&self) -> String {
+        hash_hex(self.state_hash)
+    }
+}
+
+fn json<T: Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_default()
+}
+
+/// The first difference between a recorded and a re-simulated state.
+fn state_difference(sim: &GridSim, rec: &StateData, exp: &StateData) -> Option<String> {
+    for (i, (r, e)) in rec.players.iter().zip(&exp.players).enumerate() {
+        let who = format!("agent {i} ({})", sim.agents()[i].role.name());
+        if (r.x, r.z) != (e.x, e.z) {
+            return Some(format!(
+                "{who} position: recorded x={} z={}, replayed x={} z={}",
+                r.x, r.z, e.x, e.z
+            ));
+        }
+        if r.yaw != e.yaw {
+            return Some(format!("{who} yaw: recorded {}, replayed {}", r.yaw, e.yaw));
+        }
+        if r.carrying != e.carrying {
+            return Some(format!(
+                "{who} carrying: recorded {}, replayed {}",
+                json(&r.carrying),
+                json(&e.carrying)
+            ));
+        }
+    }
+    if rec.score != exp.score {
+        return Some(format!(
+            "score: recorded {}, replayed {}",
+            rec.score, exp.score
+        ));
+    }
+    if rec != exp {
+        return Some(format!(
+            "state: recorded {}, replayed {}",
+            json(rec),
+            json(exp)
+        ));
+    }
+    None
+}
+
+/// Re-simulates a log and checks it step by step.
+///
+/// The simulator is rebuilt from the trial-start message (`GridSim::new(config,
+/// seeds.parent)`, after checking the child seeds derive from the parent);
+/// each state message's inputs are applied in order, and the recorded players,
+/// score and events must equal the re-simulated ones; the stop message's step,
+/// score, evacuations and state hash must equal the final state. Chat and
+/// intervention messages are carried through untouched.
+pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
+    let malformed = |line: usize, message: String| ReplayError::Malformed { line, message };
+    let Some(first) = messages.first() else {
+        return Err(malformed(1, "the log is empty".to_string()));
+    };
+    let Data::TrialStart(start) = &first.data else {
+        return Err(malformed(
+            1,
+            format!(
+                "the first message must be the trial start (trial/start), found {}/{}",
+                first.header.message_type, first.msg.sub_type
+            ),
+        ));
+    };
+    let diverge =
+        |line: usize, step: u32, what: String| ReplayError::Divergence { line, step, what };
+    if start.format != FORMAT {
+        return Err(malformed(
+            1,
+            format!("data.format: expected `{FORMAT}`, found `{}`", start.format),
+        ));
+    }
+    if start.step_hz != HZ {
+        return Err(malformed(
+            1,
+            format!("data.step_hz: expected {HZ}, found {}", start.step_hz),
+        ));
+    }
+    if start.mission != start.config.mission || start.region != start.config.region {
+        return Err(malformed(
+            1,
+            format!(
+                "data.mission/region `{}`/`{}` differ from the config's `{}`/`{}`",
+                start.mission, start.region, start.config.mission, start.config.region
+            ),
+        ));
+    }
+    let derived = EpisodeSeeds::from_parent(start.seeds.parent);
+    if start.seeds != derived {
+        return Err(diverge(
+            1,
+            0,
+            format!(
+                "child seeds: recorded {}, derived from parent {}: {}",
+                json(&start.seeds),
+                start.seeds.parent,
+                json(&derived)
+            ),
+        ));
+    }
+    let mut sim = GridSim::new(start.config.clone(), start.seeds.parent)
+        .map_err(|e| malformed(1, format!("data.config: {e}")))?;
+    for (i, p) in start.players.iter().enumerate() {
+        if p.agent as usize != i || p.role != start.config.roles[i] {
+            return Err(malformed(
+                1,
+                format!(
+                    "data.players[{i}]: agent {} with role {} does not match agent {i} of the config ({})",
+                    p.agent,
+                    p.role.name(),
+                    start.config.roles[i].name()
+                ),
+            ));
+        }
+    }
+    if (start.planning_steps, start.total_steps) != (sim.planning_steps(), sim.total_steps()) {
+        return Err(diverge(
+            1,
+            0,
+            format!(
+                "trial length: recorded {} planning of {} steps, replayed {} of {}",
+                start.planning_steps,
+                start.total_steps,
+                sim.planning_steps(),
+                sim.total_steps()
+            ),
+        ));
+    }
+    let initial = players_of(&sim);
+    for (i, (r, e)) in start.initial_players.iter().zip(&initial).enumerate() {
+        if r != e {
+            return Err(diverge(
+                1,
+                0,
+                format!(
+                    "agent {i} initial state: recorded {}, replayed {} (was the episode not started from its seed?)",
+                    json(r),
+                    json(e)
+                ),
+            ));
+        }
+    }
+
+    let trial_id = &first.msg.trial_id;
+    let mut pending: VecDeque<EventData> = VecDeque::new();
+    let mut chats = Vec::new();
+    let mut interventions = Vec::new();
+    let mut stop: Option<&TrialStop> = None;
+    for (k, m) in messages.iter().enumerate().skip(1) {
+        let line = k + 1;
+        if &m.msg.trial_id != trial_id {
+            return Err(malformed(
+                line,
+                format!(
+                    "msg.trial_id `{}` differs from the trial's `{trial_id}`",
+                    m.msg.trial_id
+                ),
+            ));
+        }
+        if stop.is_some() {
+            return Err(malformed(line, "message after the trial stop".to_string()));
+        }
+        let step = sim.step_count();
+        if matches!(
+            m.data,
+            Data::State(_) | Data::TrialStop(_) | Data::TrialStart(_)
+        ) && let Some(e) = pending.front()
+        {
+            return Err(diverge(
+                line,
+                step,
+                format!(
+                    "the replay produced {} {} that the log does not record",
+                    e.detail.sub_type(),
+                    json(e)
+                ),
+            ));
+        }
+        match &m.data {
+            Data::TrialStart(_) => {
+                return Err(malformed(line, "a second trial start".to_string()));
+            }
+            Data::State(s) => {
+                if sim.done() {
+                    return Err(diverge(
+                        line,
+                        s.step,
+                        format!("the episode ended at step {step}, but the log goes on"),
+                    ));
+                }
+                if s.step != step + 1 {
+                    return Err(malformed(
+                        line,
+                        format!(
+                            "data.step: expected step {} (steps are consecutive), found {}",
+                            step + 1,
+                            s.step
+                        ),
+                    ));
+                }
+                sim.step(&s.inputs);
+                let exp = state_data(&sim, &s.inputs);
+                if let Some(what) = state_difference(&sim, s, &exp) {
+                    return Err(diverge(line, s.step, what));
+                }
+                pending.extend(
+                    sim.events()
+                        .iter()
+                        .map(|e| event_data(&sim, &start.players, e)),
+                );
+            }
+            Data::Event(e) => {
+                let Some(exp) = pending.pop_front() else {
+                    return Err(diverge(
+                        line,
+                        step,
+                        format!(
+                            "the log records {} {} that the replay did not produce",
+                            e.detail.sub_type(),
+                            json(e)
+                        ),
+                    ));
+                };
+                if *e != exp {
+                    return Err(diverge(
+                        line,
+                        step,
+                        format!(
+                            "event: recorded {} {}, replayed {} {}",
+                            e.detail.sub_type(),
+                            json(e),
+                            exp.detail.sub_type(),
+                            json(&exp)
+                        ),
+                    ));
+                }
+            }
+            Data::Chat(c) => chats.push(c.clone()),
+            Data::Intervention(i) => interventions.push(i.clone()),
+            Data::TrialStop(t) => {
+                let exp = stop_data(&sim, t.reason);
+                if t.step != exp.step {
+                    return Err(malformed(
+                        line,
+                        format!(
+                            "data.step: the stop is at step {}, but the log recorded {} steps",
+                            t.step, exp.step
+                        ),
+                    ));
+                }
+                if t.reason == StopReason::Completed && !sim.done() {
+                    return Err(diverge(
+                        line,
+                        step,
+                        format!(
+                            "reason `completed`, but the replayed episode is not over ({} of {} steps)",
+                            step,
+                            sim.total_steps()
+                        ),
+                    ));
+                }
+                let what = if t.score != exp.score {
+                    Some(format!(
+                        "final score: recorded {}, replayed {}",
+                        t.score, exp.score
+                    ))
+                } else if t.state_hash != exp.state_hash {
+                    Some(format!(
+                        "final state_hash: recorded {}, replayed {}",
+                        t.state_hash, exp.state_hash
+                    ))
+                } else if t.evacuated != exp.evacuated {
+                    Some(format!(
+                        "victims evacuated: recorded {}, replayed {}",
+                        json(&t.evacuated),
+                        json(&exp.evacuated)
+                    ))
+                } else if *t != exp {
+                    Some(format!(
+                        "stop: recorded {}, replayed {}",
+                        json(t),
+                        json(&exp)
+                    ))
+                } else {
+                    None
+                };
+                if let Some(what) = what {
+                    return Err(diverge(line, step, what));
+                }
+                stop = Some(t);
+            }
+        }
+    }
+    let last = messages.len();
+    let Some(stop) = stop else {
+        return Err(malformed(
+            last,
+            "the log ends without a trial stop message (truncated?)".to_string(),
+        ));
+    };
+    debug_assert!(pending.is_empty(), "checked at the stop");
+    Ok(ReplayReport {
+        trial_id: trial_id.clone(),
+        steps: sim.step_count(),
+        score: sim.score(),
+        state_hash: sim.state_hash(),
+        evacuated: stop.evacuated,
+        reason: stop.reason,
+        chats,
+        interventions,
+        sim,
+    })
+}
