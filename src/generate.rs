@@ -16,10 +16,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
-use usar_core::agents::{AgentParams, Players, play, sealed_starts};
-use usar_core::grid::{GridConfig, GridSim, Randomization};
-use usar_core::log::{MS_PER_STEP, PlayerSpec, Recorder, StopReason};
+use usar_core::agents::AgentParams;
+use usar_core::grid::{GridConfig, GridSim, N_AGENTS, Randomization};
+use usar_core::log::{MS_PER_STEP, Message};
 use usar_core::stats::mean_ci95;
+use usar_core::trial::{LogSpec, Players, Trial, TrialConfig, play, sealed_starts};
 
 /// Start of the synthetic clock: 2024-01-01T00:00:00Z.
 pub const START_UNIX_MS: i64 = 1_704_067_200_000;
@@ -184,42 +185,32 @@ pub fn record_episode(
     seed: u64,
     path: &Path,
 ) -> Result<(u32, u32)> {
-    let mut sim = GridSim::new(config.clone(), seed)?;
-    let mut team = usar_core::agents::Team::new(&sim, params.clone());
-    let players = PlayerSpec::ai_team(sim.config());
-    let names: Vec<String> = players.iter().map(|p| p.participant_id.clone()).collect();
-    let trial_id = format!(
-        "generate-{}-{}-{seed}",
-        sim.config().mission,
-        sim.config().region
-    );
-    let (mut rec, start) = Recorder::new(trial_id, SOURCE, &sim, players, START_UNIX_MS)?;
+    let trial_id = format!("generate-{}-{}-{seed}", config.mission, config.region);
+    let log = LogSpec {
+        trial_id,
+        source: SOURCE.to_string(),
+        start_unix_ms: START_UNIX_MS,
+    };
+    let config = TrialConfig::new(config.clone(), seed, Players::Planners.seats())
+        .with_params(params)
+        .logged(log);
+    let mut trial = Trial::new(config)?;
     let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut w = BufWriter::with_capacity(1 << 20, file);
-    let line = |w: &mut BufWriter<File>, m: &usar_core::log::Message| -> Result<()> {
-        w.write_all(m.to_line().as_bytes())?;
-        w.write_all(b"\n")?;
+    let mut write = |lines: Vec<Message>| -> Result<()> {
+        for m in lines {
+            w.write_all(m.to_line().as_bytes())?;
+            w.write_all(b"\n")?;
+        }
         Ok(())
     };
-    line(&mut w, &start)?;
-    let clock = |step: u32| START_UNIX_MS + i64::from(step) * MS_PER_STEP as i64;
-    while !sim.done() {
-        let now = clock(sim.step_count());
-        let inputs = team.act(&sim);
-        for c in team.chat() {
-            let to = c.to.iter().map(|&t| names[t as usize].clone()).collect();
-            let m = rec.chat(names[c.from as usize].clone(), to, c.text.clone(), now)?;
-            line(&mut w, &m)?;
-        }
-        sim.step(&inputs);
-        for m in rec.step(&sim, &inputs, clock(sim.step_count()))? {
-            line(&mut w, &m)?;
-        }
+    write(trial.take_lines())?;
+    while !trial.done() {
+        let now = START_UNIX_MS + i64::from(trial.step_count() + 1) * MS_PER_STEP as i64;
+        write(trial.step(&[None; N_AGENTS], now)?.lines)?;
     }
-    let stop = rec.stop(&sim, StopReason::Completed, clock(sim.step_count()))?;
-    line(&mut w, &stop)?;
     w.flush()?;
-    Ok((sim.score(), sim.step_count()))
+    Ok((trial.score(), trial.step_count()))
 }
 
 /// Runs `f(0..n)` on `jobs` threads; results in index order.
@@ -311,9 +302,11 @@ fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
         for players in [Players::Planners, Players::Random] {
             let runs = parallel(n, args.jobs, |k| {
                 let seed = args.seed.wrapping_add(k as u64);
-                let mut sim = GridSim::new(config.clone(), seed)?;
-                let sealed = sealed_starts(&sim);
-                Ok((f64::from(play(&mut sim, players, params).score), sealed))
+                let config =
+                    TrialConfig::new(config.clone(), seed, players.seats()).with_params(params);
+                let mut trial = Trial::new(config)?;
+                let sealed = sealed_starts(trial.sim());
+                Ok((f64::from(play(&mut trial).score), sealed))
             })?;
             let scores: Vec<f64> = runs.iter().map(|r| r.0).collect();
             means.push(mean_ci95(&scores));

@@ -11,10 +11,12 @@ pub mod graph;
 pub mod grid;
 pub mod log;
 pub mod map;
+pub mod protocol;
 pub mod region;
 pub mod role;
 pub mod seed;
 pub mod stats;
+pub mod trial;
 
 #[cfg(all(test, target_arch = "wasm32"))]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);

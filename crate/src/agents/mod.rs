@@ -26,7 +26,6 @@
 pub mod agent;
 pub mod belief;
 pub mod comms;
-pub mod eval;
 pub mod params;
 pub mod path;
 pub mod plan_map;
@@ -35,7 +34,6 @@ pub mod view;
 
 pub use agent::Task;
 pub use comms::{ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
-pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use params::{AgentParams, ChatHabits, MarkerHabits, Mistakes, ParamsError};
 pub use plan_map::PlanMap;
 pub use team::{RandomTeam, Team};

@@ -161,9 +161,13 @@ impl RandomTeam {
     }
 
     pub fn act(&mut self) -> [AgentInput; N_AGENTS] {
-        std::array::from_fn(|i| {
-            let k = self.rngs[i].random_range(0..Action::BASIC.len());
-            Action::BASIC[k].into()
-        })
+        std::array::from_fn(|i| self.act_for(i))
+    }
+
+    /// The input of agent `i` (each agent has its own random stream, so
+    /// playing a subset of the seats draws the same actions for them).
+    pub fn act_for(&mut self, i: usize) -> AgentInput {
+        let k = self.rngs[i].random_range(0..Action::BASIC.len());
+        Action::BASIC[k].into()
     }
 }

@@ -9,29 +9,14 @@
 //! so they cannot read victims or rubble outside their view by construction.
 
 use super::comms::{Message, Request};
-use crate::grid::event::{Action, EventKind, Phase, Refusal, SignalResult};
+use crate::grid::event::Phase;
 use crate::grid::geom::Dir;
-use crate::grid::obs::{CompactObs, encode_cell};
+pub use crate::grid::obs::OwnEvent;
+use crate::grid::obs::{CompactObs, encode_cell, own_events};
 use crate::grid::sim::{GridSim, N_AGENTS};
 use crate::grid::visibility::Visibility;
 use crate::map::{AreaIdx, CellIdx};
 use crate::role::Role;
-
-/// An event of the last step that concerns the agent itself.
-#[derive(Clone, Debug, PartialEq)]
-pub enum OwnEvent {
-    /// The agent's action did nothing, and why.
-    Refused { action: Action, reason: Refusal },
-    /// The agent stepped on a threat plate at `cell` and the doorway collapsed
-    /// (it feels the plate under its feet and sees the rubble fall).
-    Collapse { cell: CellIdx },
-    /// The agent (transporter) stepped on a signal plate reporting on `rooms`.
-    Signal {
-        cell: CellIdx,
-        rooms: Vec<AreaIdx>,
-        result: SignalResult,
-    },
-}
 
 /// Everything a policy may use in one step.
 #[derive(Clone, Copy, Debug)]
@@ -138,35 +123,7 @@ impl Observer {
                 (c, code)
             }));
         }
-        let ev = &mut self.events[i];
-        ev.clear();
-        for e in sim.events() {
-            if e.agent != Some(i as u8) {
-                continue;
-            }
-            match &e.kind {
-                EventKind::Refused { action, reason } => ev.push(OwnEvent::Refused {
-                    action: *action,
-                    reason: *reason,
-                }),
-                EventKind::Collapse { .. } => ev.push(OwnEvent::Collapse { cell: e.cell }),
-                EventKind::Signal { plate, result } => {
-                    // Which rooms a plate reports on is written on the plate.
-                    let rooms = sim
-                        .mission()
-                        .signal_plates
-                        .get(*plate as usize)
-                        .map(|p| p.rooms.clone())
-                        .unwrap_or_default();
-                    ev.push(OwnEvent::Signal {
-                        cell: e.cell,
-                        rooms,
-                        result: *result,
-                    });
-                }
-                _ => {}
-            }
-        }
+        own_events(sim, i, &mut self.events[i]);
     }
 
     /// The view of agent `i` after [`Observer::observe`].

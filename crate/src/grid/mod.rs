@@ -11,7 +11,7 @@ pub mod visibility;
 
 pub use config::{Features, GridConfig, Randomization, Role};
 pub use event::{Action, AgentInput, Event, EventKind, MarkerCommand, MarkerKind, Phase, Refusal};
-pub use obs::{CompactObs, DenseObs};
+pub use obs::{CompactObs, DenseObs, OwnEvent};
 pub use sim::{GridSim, N_AGENTS, StepOutcome, VictimState};
 
 #[cfg(test)]

@@ -16,8 +16,10 @@
 //! of view (except during a blackout), as on the Study 3 client map.
 
 use super::config::Role;
+use super::event::{Action, EventKind, Refusal, SignalResult};
 use super::sim::{GridSim, N_AGENTS, VictimState};
-use crate::map::{Cell, CellIdx};
+use crate::map::{AreaIdx, Cell, CellIdx};
+use serde::{Deserialize, Serialize};
 
 pub const CHANNELS: usize = 6;
 pub const OBJECT: usize = 0;
@@ -111,12 +113,63 @@ pub fn encode_cell(sim: &GridSim, c: CellIdx, viewer: Option<Role>) -> [u8; CHAN
 
 /// The compact observation of one agent: the cells it sees and their
 /// contents, plus every marker (the shared map).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CompactObs {
     pub cells: Vec<CellIdx>,
     pub contents: Vec<[u8; CHANNELS]>,
     /// (cell, marker code) of every marker; empty during a blackout.
     pub markers: Vec<(CellIdx, u8)>,
+}
+
+/// An event of the last step that the agent itself experienced: the part of
+/// [`GridSim::events`] a player may know without seeing it (what is seen is in
+/// the observation). AI teammates and human participants get the same list.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum OwnEvent {
+    /// The agent's action did nothing, and why.
+    Refused { action: Action, reason: Refusal },
+    /// The agent stepped on a threat plate at `cell` and the doorway collapsed
+    /// (it feels the plate under its feet and sees the rubble fall).
+    Collapse { cell: CellIdx },
+    /// The agent (transporter) stepped on a signal plate reporting on `rooms`.
+    Signal {
+        cell: CellIdx,
+        rooms: Vec<AreaIdx>,
+        result: SignalResult,
+    },
+}
+
+/// Fills `out` with agent `i`'s [`OwnEvent`]s of the last step.
+pub fn own_events(sim: &GridSim, i: usize, out: &mut Vec<OwnEvent>) {
+    out.clear();
+    for e in sim.events() {
+        if e.agent != Some(i as u8) {
+            continue;
+        }
+        match &e.kind {
+            EventKind::Refused { action, reason } => out.push(OwnEvent::Refused {
+                action: *action,
+                reason: *reason,
+            }),
+            EventKind::Collapse { .. } => out.push(OwnEvent::Collapse { cell: e.cell }),
+            EventKind::Signal { plate, result } => {
+                // Which rooms a plate reports on is written on the plate.
+                let rooms = sim
+                    .mission()
+                    .signal_plates
+                    .get(*plate as usize)
+                    .map(|p| p.rooms.clone())
+                    .unwrap_or_default();
+                out.push(OwnEvent::Signal {
+                    cell: e.cell,
+                    rooms,
+                    result: *result,
+                });
+            }
+            _ => {}
+        }
+    }
 }
 
 impl GridSim {

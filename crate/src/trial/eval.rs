@@ -1,9 +1,11 @@
-//! Running whole episodes with a team and summarizing scores (no I/O).
+//! Whole episodes played by AI seats, and their summary: the evaluation of
+//! the planning agents (`usar generate --eval`, the tuning tools). Episodes
+//! run through [`Trial`] like every other producer's.
 
-use super::params::AgentParams;
-use super::team::{RandomTeam, Team};
-use crate::grid::config::{ConfigError, GridConfig};
-use crate::grid::sim::GridSim;
+use super::{Seat, Trial, TrialConfig, TrialError};
+use crate::agents::{AgentParams, PlanMap};
+use crate::grid::config::GridConfig;
+use crate::grid::sim::{GridSim, N_AGENTS};
 use serde::{Deserialize, Serialize};
 
 /// Who plays an episode.
@@ -16,6 +18,17 @@ pub enum Players {
     Random,
 }
 
+impl Players {
+    /// Every seat played this way.
+    pub fn seats(self) -> [Seat; N_AGENTS] {
+        let seat = match self {
+            Players::Planners => Seat::Planner,
+            Players::Random => Seat::Random,
+        };
+        [seat.clone(), seat.clone(), seat]
+    }
+}
+
 /// What one episode produced.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeResult {
@@ -26,35 +39,28 @@ pub struct EpisodeResult {
     pub state_hash: u64,
 }
 
-/// Plays one full episode of `config` from `seed`.
+/// Plays one full episode of `config` from `seed`, not logged.
 pub fn run_episode(
     config: &GridConfig,
     seed: u64,
     players: Players,
     params: &AgentParams,
-) -> Result<EpisodeResult, ConfigError> {
-    let mut sim = GridSim::new(config.clone(), seed)?;
-    Ok(play(&mut sim, players, params))
+) -> Result<EpisodeResult, TrialError> {
+    let config = TrialConfig::new(config.clone(), seed, players.seats()).with_params(params);
+    let mut trial = Trial::new(config)?;
+    Ok(play(&mut trial))
 }
 
-/// Plays `sim` to its end.
-pub fn play(sim: &mut GridSim, players: Players, params: &AgentParams) -> EpisodeResult {
-    match players {
-        Players::Planners => {
-            let mut team = Team::new(sim, params.clone());
-            while !sim.done() {
-                let inputs = team.act(sim);
-                sim.step(&inputs);
-            }
-        }
-        Players::Random => {
-            let mut team = RandomTeam::new(sim);
-            while !sim.done() {
-                let inputs = team.act();
-                sim.step(&inputs);
-            }
-        }
+/// Plays `trial` to its end; its human seats, if any, stand still.
+pub fn play(trial: &mut Trial) -> EpisodeResult {
+    while !trial.done() {
+        // Nothing a trial can refuse here: it is running, and human seats
+        // get no input.
+        trial
+            .step(&[None; N_AGENTS], 0)
+            .expect("a running trial steps");
     }
+    let sim = trial.sim();
     EpisodeResult {
         seed: sim.seeds().parent,
         score: sim.score(),
@@ -67,7 +73,7 @@ pub fn play(sim: &mut GridSim, players: Players, params: &AgentParams) -> Episod
 /// evaluation helper that reads the true state; agents never call it). Some
 /// regions' start rules can seal agents outside the building, which caps M1.
 pub fn sealed_starts(sim: &GridSim) -> usize {
-    let plan = super::PlanMap::new(sim);
+    let plan = PlanMap::new(sim);
     let victims: Vec<crate::map::CellIdx> = sim.victims().iter().filter_map(|v| v.cell).collect();
     let mut sealed = 0;
     for a in sim.agents() {
