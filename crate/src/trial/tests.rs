@@ -288,7 +288,9 @@ fn advisors_reach_their_receivers_and_the_log_never_the_simulation() {
         let mut delivered = Vec::new();
         while !trial.done() {
             let step = trial.step_count() + 1;
-            let turn = step.is_multiple_of(7).then(|| AgentInput::from(Action::TurnLeft));
+            let turn = step
+                .is_multiple_of(7)
+                .then(|| AgentInput::from(Action::TurnLeft));
             let r = trial.step(&[turn, None, None], clock(step)).unwrap();
             if !r.interventions.is_empty() {
                 let frames: Vec<PlayerFrame> =
