@@ -1,5 +1,7 @@
 //! Column-major 4×4 matrices for the two views (wgpu clip space, depth 0..1).
 
+use crate::scene::EYE_HEIGHT;
+
 pub type Mat4 = [f32; 16];
 
 pub fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
@@ -129,6 +131,38 @@ pub fn lerp_yaw(a: f32, b: f32, t: f32) -> f32 {
         d += TAU;
     }
     a + d * t
+}
+
+/// The first-person camera of an agent a fraction `t` (0..=1) of the way from
+/// pose `from` to pose `to` (cell index on a plan `width` cells wide, direction
+/// index), with horizontal field of view `hfov` (radians). A move of more than
+/// 3.5 cells (a jump) is not interpolated.
+pub fn follow(
+    width: usize,
+    from: (u32, u8),
+    to: (u32, u8),
+    t: f32,
+    hfov: f32,
+    aspect: f32,
+) -> Mat4 {
+    let centre = |c: u32| {
+        (
+            (c as usize % width) as f32 + 0.5,
+            (c as usize / width) as f32 + 0.5,
+        )
+    };
+    let (x1, z1) = centre(to.0);
+    let (x0, z0) = centre(from.0);
+    let (x, z) = if (x1 - x0).abs() + (z1 - z0).abs() > 3.5 {
+        (x1, z1)
+    } else {
+        (x0 + (x1 - x0) * t, z0 + (z1 - z0) * t)
+    };
+    let yaw = lerp_yaw(yaw_of(from.1), yaw_of(to.1), t);
+    mul(
+        &perspective_h(hfov, aspect, 0.05, 200.0),
+        &fps_view([x, EYE_HEIGHT, z], yaw),
+    )
 }
 
 #[cfg(test)]

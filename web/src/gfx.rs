@@ -7,6 +7,7 @@
 //! `WEBGL_lose_context.loseContext()` alone): the lost canvas is replaced by a
 //! fresh one with the same id and a new device is requested on it.
 
+use crate::dom::{self, BACKEND, PERF};
 use crate::gpu::Gpu;
 use crate::render::{Renderer, View};
 use std::cell::RefCell;
@@ -37,15 +38,6 @@ pub struct Gfx {
     /// Contexts lost and contexts (re)created so far (for tests: `#perf` data).
     pub losses: u32,
     pub restores: Rc<RefCell<u32>>,
-}
-
-fn set_attr(id: &str, name: &str, value: &str) {
-    if let Some(e) = web_sys::window()
-        .and_then(|w| w.document())
-        .and_then(|d| d.get_element_by_id(id))
-    {
-        let _ = e.set_attribute(name, value);
-    }
 }
 
 fn listen_for_loss(canvas: &HtmlCanvasElement, shared: &Rc<RefCell<Shared>>) {
@@ -105,13 +97,8 @@ impl Gfx {
         canvas.set_height(((canvas.client_height() as f64) * dpr).max(1.0) as u32);
         let ready = make(canvas.clone(), true).await?;
         let backend = ready.0.backend;
-        set_attr("backend", "data-backend", backend);
-        if let Some(e) = web_sys::window()
-            .and_then(|w| w.document())
-            .and_then(|d| d.get_element_by_id("backend"))
-        {
-            e.set_text_content(Some(backend));
-        }
+        dom::set_attr(BACKEND, "data-backend", backend);
+        dom::set_text(BACKEND, backend);
         let shared = Rc::new(RefCell::new(Shared {
             ready: Some(ready),
             ..Default::default()
@@ -149,7 +136,7 @@ impl Gfx {
         }
         DEVICE_LOST.store(false, Ordering::SeqCst);
         self.losses += 1;
-        set_attr("perf", "data-context-losses", &self.losses.to_string());
+        dom::set_attr(PERF, "data-context-losses", &self.losses.to_string());
         {
             let mut s = self.shared.borrow_mut();
             s.ready = None;
@@ -189,8 +176,8 @@ impl Gfx {
                 Ok(ready) => {
                     s.ready = Some(ready);
                     *restores.borrow_mut() += 1;
-                    set_attr(
-                        "perf",
+                    dom::set_attr(
+                        PERF,
                         "data-context-restores",
                         &restores.borrow().to_string(),
                     );

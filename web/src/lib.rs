@@ -1,104 +1,52 @@
-//! The USAR simulator in the browser: solo mode (the participant plays one role)
-//! with wgpu rendering and a DOM HUD. See `index.html` at the repository root.
+//! The USAR simulator in the browser: solo mode (the participant plays one
+//! role), watch mode (an all-AI team) and graph mode (the room-graph
+//! simulator), with wgpu rendering and a DOM HUD. See `index.html` at the
+//! repository root.
+//!
+//! # Layers
+//!
+//! Each layer imports only the layers below it, so there are no import cycles:
+//!
+//! 1. `pages::{solo, watch, graph}`: one module per mode (`pages::start`
+//!    picks one from the URL). Pages never import each other, and no module
+//!    imports a page.
+//! 2. `shell`: the page shell, written once: URL parameters, the step clock,
+//!    the requestAnimationFrame loop driving a `shell::Page`, the `#perf`
+//!    recorder, the graphics set-up, the status line and error display.
+//! 3. Drawing and page helpers: `gfx` (wgpu on the canvas, context loss),
+//!    `render`, `gpu`, `scene`, `graph_scene`, `camera`; `keys` (key map) and
+//!    `session` (the session log). They know nothing of the shell or pages.
+//! 4. `dom`: element ids (constants) and small `web_sys` helpers. Imports
+//!    nothing from the crate.
+//!
+//! The pure modules (`camera`, `scene`, `graph_scene`, `keys`, `session`,
+//! `shell`'s clock and parameters) also build natively, so their unit tests
+//! run without a browser.
 
 pub mod camera;
 pub mod graph_scene;
 pub mod keys;
 pub mod scene;
 pub mod session;
+pub mod shell;
 
 #[cfg(target_arch = "wasm32")]
-pub mod app;
+pub mod dom;
 #[cfg(target_arch = "wasm32")]
 pub mod gfx;
 #[cfg(target_arch = "wasm32")]
 pub mod gpu;
 #[cfg(target_arch = "wasm32")]
-pub mod graph_mode;
-#[cfg(target_arch = "wasm32")]
-mod pace;
+mod pages;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
-#[cfg(target_arch = "wasm32")]
-pub mod watch;
-
-use usar_core::role::Role;
-
-/// Page parameters from the URL query.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Params {
-    pub mode: String,
-    pub mission: String,
-    pub role: Role,
-    pub seed: u64,
-    pub speed: f64,
-    /// Region of graph mode (`left`, `middle`, `right`, `full`).
-    pub region: String,
-}
-
-impl Params {
-    /// Parses `key=value` pairs (already URL-decoded); unknown keys are ignored,
-    /// bad values fall back to the defaults.
-    pub fn from_pairs<'a>(pairs: impl IntoIterator<Item = (&'a str, &'a str)>) -> Params {
-        let mut p = Params {
-            mode: String::new(),
-            mission: "saturn-a".to_string(),
-            role: Role::Medic,
-            seed: 1,
-            speed: 1.0,
-            region: "right".to_string(),
-        };
-        for (k, v) in pairs {
-            match k {
-                "mode" => p.mode = v.to_string(),
-                "mission" => p.mission = v.to_string(),
-                "role" => p.role = Role::from_name(v).unwrap_or(Role::Medic),
-                "region" => p.region = v.to_string(),
-                "seed" => p.seed = v.parse().unwrap_or(1),
-                "speed" => {
-                    p.speed = v
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|s| s.is_finite() && *s > 0.0)
-                        .unwrap_or(1.0)
-                        .min(1000.0)
-                }
-                _ => {}
-            }
-        }
-        p
-    }
-}
 
 #[cfg(target_arch = "wasm32")]
 /// Entry point, called by `index.html` after the module is initialised.
 #[wasm_bindgen::prelude::wasm_bindgen]
 pub fn start() {
-    app::start();
+    pages::start(shell::url_params());
 }
 
 #[cfg(all(test, target_arch = "wasm32"))]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-    #[cfg_attr(not(target_arch = "wasm32"), test)]
-    fn params() {
-        let p = Params::from_pairs([
-            ("mode", "solo"),
-            ("mission", "saturn-b"),
-            ("role", "engineer"),
-            ("seed", "7"),
-            ("speed", "50"),
-        ]);
-        assert_eq!(p.mode, "solo");
-        assert_eq!(p.mission, "saturn-b");
-        assert_eq!(p.role, Role::Engineer);
-        assert_eq!((p.seed, p.speed), (7, 50.0));
-        let d = Params::from_pairs([("speed", "-3"), ("seed", "x")]);
-        assert_eq!((d.seed, d.speed, d.role), (1, 1.0, Role::Medic));
-    }
-}

@@ -5,7 +5,8 @@
 //! nothing it cannot see reaches the GPU.
 
 use usar_core::grid::obs::{self, AGENT, CHANNELS, MARKER, OBJECT, STATE, object};
-use usar_core::grid::{CompactObs, GridSim};
+use usar_core::grid::sim::HZ;
+use usar_core::grid::{CompactObs, GridSim, Phase};
 use usar_core::map::{Building, Cell, CellIdx};
 
 /// One box: centre, full size, colour (linear RGB + unused alpha).
@@ -387,6 +388,25 @@ pub fn watch_map(sim: &GridSim, views: &[&[CellIdx]], out: &mut Vec<Instance>) {
     }
 }
 
+/// The phase's name as `#status` publishes it (`data-phase`).
+pub fn phase_name(sim: &GridSim) -> &'static str {
+    match sim.phase() {
+        Phase::Planning => "planning",
+        Phase::Mission => "mission",
+        Phase::Ended => "ended",
+    }
+}
+
+/// Time left in the current stage (planning, or the whole mission), "m:ss".
+pub fn countdown(sim: &GridSim) -> String {
+    let step = sim.step_count();
+    let left = match sim.phase() {
+        Phase::Planning => sim.planning_steps().saturating_sub(step),
+        _ => sim.total_steps().saturating_sub(step),
+    } / HZ;
+    format!("{}:{:02}", left / 60, left % 60)
+}
+
 /// One line of the spectator's event ticker (`None` for events not worth a line).
 pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
     use usar_core::grid::EventKind as K;
@@ -507,6 +527,16 @@ mod tests {
             })
             .unwrap();
         assert_eq!(&boxes[unseen].color[..3], &WALL[..]);
+    }
+
+    #[test]
+    fn status_text_counts_down_the_planning_stage() {
+        let mut sim = GridSim::new(GridConfig::default(), 1).unwrap();
+        assert_eq!(phase_name(&sim), "planning");
+        let secs = sim.planning_steps() / HZ;
+        assert_eq!(countdown(&sim), format!("{}:{:02}", secs / 60, secs % 60));
+        sim.step(&Default::default());
+        assert!(countdown(&sim).contains(':'));
     }
 
     #[test]

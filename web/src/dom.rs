@@ -1,0 +1,233 @@
+//! The DOM layer: the page's element ids and small helpers over `web_sys`.
+//!
+//! Every element id the Rust code touches is a constant here, so a renamed id
+//! in `index.html` (or one the end-to-end tests look for) has one place to
+//! change, and `grep` finds every user. This module imports nothing else from
+//! the crate; everything above it (drawing, shell, pages) may use it.
+
+use wasm_bindgen::JsCast;
+use wasm_bindgen::prelude::*;
+use web_sys::{
+    Document, Element, EventTarget, HtmlElement, HtmlInputElement, HtmlSelectElement,
+    KeyboardEvent, Window,
+};
+
+// Start screen.
+/// The mode and role chooser, shown when no mode is given.
+pub const START: &str = "start";
+/// Why the chooser is shown (an unknown mode).
+pub const START_NOTE: &str = "start-note";
+
+// The game screen and its HUD.
+/// The game screen; its class selects the mode's layout.
+pub const GAME: &str = "game";
+/// Phase and countdown (text), `data-phase`, `data-step`, `data-error`.
+pub const STATUS: &str = "status";
+pub const SCORE: &str = "score";
+/// The participant's role (`data-role`).
+pub const ROLE: &str = "role";
+pub const MISSION: &str = "mission";
+/// Where the participant is (`data-cell`, `data-dir`), or what each agent does.
+pub const POSE: &str = "pose";
+pub const CARRIED_BOX: &str = "carried-box";
+pub const CARRIED: &str = "carried";
+pub const MARKERS_BOX: &str = "markers-box";
+/// Marker count (`data-count`, `data-mine`, `data-last-*`).
+pub const MARKERS: &str = "markers";
+/// The graphics backend in use (`data-backend`).
+pub const BACKEND: &str = "backend";
+/// Frame statistics and context losses (`data-*`).
+pub const PERF: &str = "perf";
+/// Who the AI teammates are (`data-ai`).
+pub const AI_NOTE: &str = "ai-note";
+
+// Watch-mode controls.
+pub const WATCH_CONTROLS: &str = "watch-controls";
+/// Pause / resume button (`data-paused`).
+pub const PAUSE: &str = "pause";
+pub const STEP_ONCE: &str = "step-once";
+/// Playback speed menu.
+pub const SPEED: &str = "speed";
+/// Which agent the first-person view follows.
+pub const FOLLOW: &str = "follow";
+
+// The views.
+/// The canvas both views are drawn into.
+pub const VIEW: &str = "view";
+/// Room names over the dynamic map (`data-count`).
+pub const ROOM_LABELS: &str = "room-labels";
+
+// Side panels.
+pub const EVENT_PANEL: &str = "event-panel";
+pub const EVENT_TICKER: &str = "event-ticker";
+pub const GRAPH_PANEL: &str = "graph-panel";
+pub const GRAPH_ACTIONS: &str = "graph-actions";
+pub const ADVISOR_PANEL: &str = "advisor-panel";
+pub const ADVISOR_LOG: &str = "advisor-log";
+pub const CHAT_PANEL: &str = "chat-panel";
+pub const CHAT_LOG: &str = "chat-log";
+/// The chat box (`data-posted`).
+pub const CHAT_INPUT: &str = "chat-input";
+/// The key help.
+pub const KEYS: &str = "keys";
+
+// End screen.
+pub const END: &str = "end";
+pub const FINAL_SCORE: &str = "final-score";
+pub const EVAC_A: &str = "evac-a";
+pub const EVAC_B: &str = "evac-b";
+pub const EVAC_C: &str = "evac-c";
+/// The session-log download (`data-lines`, `data-error`).
+pub const DOWNLOAD_LOG: &str = "download-log";
+
+/// Classes of [`GAME`] that select a mode's layout (styled in `index.html`).
+pub const WATCH_MODE_CLASS: &str = "watch-mode";
+pub const GRAPH_MODE_CLASS: &str = "graph-mode";
+
+pub fn window() -> Window {
+    web_sys::window().expect("a browser window")
+}
+
+pub fn doc() -> Document {
+    window().document().expect("a document")
+}
+
+pub fn el(id: &str) -> Option<Element> {
+    doc().get_element_by_id(id)
+}
+
+/// The element `id` as a `<select>`.
+pub fn select(id: &str) -> Option<HtmlSelectElement> {
+    el(id).and_then(|e| e.dyn_into().ok())
+}
+
+/// The element `id` as an `<input>`.
+pub fn input(id: &str) -> Option<HtmlInputElement> {
+    el(id).and_then(|e| e.dyn_into().ok())
+}
+
+pub fn set_text(id: &str, text: &str) {
+    if let Some(e) = el(id) {
+        e.set_text_content(Some(text));
+    }
+}
+
+pub fn set_attr(id: &str, name: &str, value: &str) {
+    if let Some(e) = el(id) {
+        let _ = e.set_attribute(name, value);
+    }
+}
+
+pub fn show(id: &str, visible: bool) {
+    if let Some(e) = el(id) {
+        let _ = if visible {
+            e.remove_attribute("hidden")
+        } else {
+            e.set_attribute("hidden", "")
+        };
+    }
+}
+
+pub fn add_class(id: &str, class: &str) {
+    if let Some(e) = el(id) {
+        let _ = e.class_list().add_1(class);
+    }
+}
+
+/// Page time in milliseconds (`performance.now()`).
+pub fn now() -> f64 {
+    window().performance().map_or(0.0, |p| p.now())
+}
+
+/// Wall-clock time for log timestamps (unix milliseconds).
+pub fn unix_ms() -> i64 {
+    js_sys::Date::now() as i64
+}
+
+/// Calls `f` on every `event` of the element `id` (if there is one).
+pub fn on(id: &str, event: &str, f: impl FnMut(web_sys::Event) + 'static) {
+    if let Some(e) = el(id) {
+        let cb = Closure::<dyn FnMut(web_sys::Event)>::new(f);
+        let _ = e.add_event_listener_with_callback(event, cb.as_ref().unchecked_ref());
+        cb.forget();
+    }
+}
+
+/// Calls `f` on every `keydown` reaching `target`.
+pub fn on_keydown(target: &EventTarget, f: impl FnMut(KeyboardEvent) + 'static) {
+    let cb = Closure::<dyn FnMut(KeyboardEvent)>::new(f);
+    let _ = target.add_event_listener_with_callback("keydown", cb.as_ref().unchecked_ref());
+    cb.forget();
+}
+
+/// The event comes from a text field (typing there is not a game key).
+pub fn in_text_field(ev: &web_sys::Event) -> bool {
+    ev.target()
+        .and_then(|t| t.dyn_into::<Element>().ok())
+        .is_some_and(|t| matches!(t.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
+}
+
+/// Puts a line with `text` at the top of the list `id`, keeping at most `keep`
+/// lines; returns the new line (for attributes).
+pub fn prepend_line(id: &str, text: &str, keep: u32) -> Option<Element> {
+    let list = el(id)?;
+    let li = doc().create_element("li").ok()?;
+    li.set_text_content(Some(text));
+    let _ = list.insert_before(&li, list.first_child().as_ref());
+    while list.child_element_count() > keep {
+        if let Some(l) = list.last_element_child() {
+            l.remove();
+        }
+    }
+    Some(li)
+}
+
+/// Appends a line to the chat log.
+pub fn chat_line(from: &str, text: &str) {
+    let (Some(log), d) = (el(CHAT_LOG), doc()) else {
+        return;
+    };
+    if let Ok(li) = d.create_element("li") {
+        let _ = li.set_attribute("data-from", from);
+        li.set_text_content(Some(&format!("{from}: {text}")));
+        let _ = log.append_child(&li);
+        log.set_scroll_top(log.scroll_height());
+    }
+}
+
+/// Appends a line to the advisor panel.
+pub fn advisor_line(text: &str) {
+    let (Some(log), d) = (el(ADVISOR_LOG), doc()) else {
+        return;
+    };
+    if let Ok(li) = d.create_element("li") {
+        li.set_text_content(Some(text));
+        let _ = log.append_child(&li);
+        while log.child_element_count() > 30 {
+            if let Some(f) = log.first_element_child() {
+                f.remove();
+            }
+        }
+        log.set_scroll_top(log.scroll_height());
+    }
+}
+
+/// Offers `text` as a file download named `name`.
+pub fn download(name: &str, text: &str) -> Result<(), String> {
+    let parts = js_sys::Array::of1(&JsValue::from_str(text));
+    let opts = web_sys::BlobPropertyBag::new();
+    opts.set_type("application/x-ndjson");
+    let blob = web_sys::Blob::new_with_str_sequence_and_options(&parts, &opts)
+        .map_err(|_| "cannot make a Blob")?;
+    let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(|_| "no object URL")?;
+    let a: HtmlElement = doc()
+        .create_element("a")
+        .map_err(|_| "no anchor")?
+        .dyn_into()
+        .map_err(|_| "no anchor")?;
+    let _ = a.set_attribute("href", &url);
+    let _ = a.set_attribute("download", name);
+    a.click();
+    let _ = web_sys::Url::revoke_object_url(&url);
+    Ok(())
+}

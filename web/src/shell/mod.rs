@@ -1,0 +1,23 @@
+//! The page shell, written once for every mode: the URL parameters, the step
+//! clock, the requestAnimationFrame loop that drives a `Page`, the `#perf`
+//! frame recorder, the graphics set-up, the status line and the error display.
+//!
+//! A page (`crate::pages`) builds its state asynchronously and hands it to
+//! `launch`; from then on the shell calls `Page::advance` every animation
+//! frame, `Page::refresh` and `Page::hud` when the simulation stepped, and
+//! `Page::draw`, and times the frame. The shell knows no simulation: it
+//! depends on `crate::dom` and, for the canvas, on `crate::gfx`.
+//!
+//! [`Clock`] and [`Params`] are pure, so they are tested natively too.
+
+mod clock;
+mod params;
+#[cfg(target_arch = "wasm32")]
+mod perf;
+#[cfg(target_arch = "wasm32")]
+mod run;
+
+pub use clock::{Clock, MAX_STEPS_PER_FRAME};
+pub use params::Params;
+#[cfg(target_arch = "wasm32")]
+pub use run::{Page, fail, gfx, launch, status, url_params};
