@@ -9,7 +9,9 @@ import { ctx, artifacts, attr, step, openPage, phaseIs } from './harness.mjs';
 
 test('watch mode: step advances, pause stops it, single step advances exactly one', async () => {
   const errors = [];
-  const page = await openPage('index.html?mode=watch&mission=saturn-a&seed=2&speed=64', errors);
+  // 32x leaves the mission about 28 s of wall time: enough for the steps below even when
+  // the solo tests run beside this file and SwiftShader draws only a few frames a second.
+  const page = await openPage('index.html?mode=watch&mission=saturn-a&seed=2&speed=32', errors);
   await phaseIs(page, 'mission', 60000);
   assert.equal(await page.locator('#backend').textContent(), 'webgl2');
   const s0 = await step(page);

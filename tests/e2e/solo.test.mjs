@@ -107,6 +107,42 @@ test('solo mode: planning, mission, keys move the player, chat', async () => {
   await page.close();
 });
 
+test('blackout: the HUD shows the markers of the player\'s frame, not the simulator\'s', async () => {
+  // Saturn D goes dark 540 s into the mission (for 120 s): the shared marker map is hidden.
+  const errors = [];
+  const page = await openPage('index.html?mode=solo&mission=saturn-d&role=medic&seed=6&speed=100', errors);
+  await phaseIs(page, 'mission');
+  assert.equal(await attr(page, '#status', 'data-blackout'), 'false');
+  let placed = false;
+  for (let i = 0; i < 6 && !placed; i++) {
+    await page.keyboard.press('1');
+    await page.waitForTimeout(200);
+    placed = Number(await attr(page, '#markers', 'data-mine')) >= 1;
+    if (!placed) {
+      await page.keyboard.press('d');
+      await page.waitForTimeout(150);
+    }
+  }
+  assert.ok(placed, 'marker key 1 never placed a marker');
+  assert.equal(await attr(page, '#status', 'data-blackout'), 'false', 'placed during the blackout');
+  // Read the HUD in the first animation frame of the blackout.
+  const dark = await page.waitForFunction(() => {
+    const s = document.querySelector('#status');
+    const m = document.querySelector('#markers');
+    return s.dataset.blackout === 'true'
+      && { count: m.dataset.count, mine: m.dataset.mine, blackout: m.dataset.blackout, text: m.textContent };
+  }, null, { timeout: 60000, polling: 'raf' }).then((h) => h.jsonValue());
+  console.log('HUD markers during the blackout', JSON.stringify(dark));
+  assert.deepEqual(dark, { count: '0', mine: '0', blackout: 'true', text: 'hidden (blackout)' });
+  // When the lights come back, so does the marker map.
+  await page.waitForFunction(() => document.querySelector('#status').dataset.blackout === 'false', null, { timeout: 60000 });
+  await page.waitForTimeout(100);
+  assert.notEqual(await page.locator('#markers').textContent(), 'hidden (blackout)');
+  assert.equal(await attr(page, '#markers', 'data-blackout'), 'false');
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
 test('frame time at 1x (measured, reported)', async () => {
   const page = await openPage('index.html?mode=solo&mission=saturn-a&role=engineer&seed=2');
   await page.waitForFunction(() => Number(document.querySelector('#perf').dataset.frames) >= 120, null, { timeout: 60000 });

@@ -67,7 +67,7 @@ pub fn fps_view(eye: [f32; 3], yaw: f32) -> Mat4 {
     ]
 }
 
-/// Top-down orthographic view of the rectangle [0,w]×[0,h] (x east, z south; north up),
+/// Top-down orthographic view of the rectangle `[0,w]×[0,h]` (x east, z south; north up),
 /// fitted into a viewport of aspect `aspect` (width / height), top-aligned. Higher y is nearer.
 pub fn map_view(w: f32, h: f32, aspect: f32) -> Mat4 {
     let (mut hw, mut hh) = (w / 2.0 * 1.03, h / 2.0 * 1.03);

@@ -14,17 +14,27 @@
 //!    the requestAnimationFrame loop driving a `shell::Page`, the `#perf`
 //!    recorder, the graphics set-up, the status line and error display.
 //! 3. Drawing and page helpers: `gfx` (wgpu on the canvas, context loss),
-//!    `render`, `gpu`, `scene`, `graph_scene`, `camera`; `keys` (key map) and
-//!    `session` (the session log). They know nothing of the shell or pages.
+//!    `render`, `gpu`, `scene`, `graph_scene`, `camera`, `hud`; `keys` (key
+//!    map) and `session` (collects the session log a trial writes). They know
+//!    nothing of the shell or pages.
 //! 4. `dom`: element ids (constants) and small `web_sys` helpers. Imports
 //!    nothing from the crate.
 //!
-//! The pure modules (`camera`, `scene`, `graph_scene`, `keys`, `session`,
-//! `shell`'s clock and parameters) also build natively, so their unit tests
-//! run without a browser.
+//! The pure modules (`camera`, `scene`, `graph_scene`, `hud`, `keys`,
+//! `session`, `shell`'s clock and parameters) also build natively, so their
+//! unit tests run without a browser.
+//!
+//! # What a page may read
+//!
+//! Solo and watch pages run a `usar_core::trial::Trial`. A participant's page
+//! (solo) draws its views and HUD from the participant's `PlayerFrame`, the
+//! `scene::Memory` it keeps of earlier frames and the public building plan,
+//! never from the simulator, so a page fed frames by a server can share the
+//! drawing code. Only the spectator's page (watch) reads `Trial::sim`.
 
 pub mod camera;
 pub mod graph_scene;
+pub mod hud;
 pub mod keys;
 pub mod scene;
 pub mod session;

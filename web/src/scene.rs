@@ -1,13 +1,20 @@
 //! What to draw, as coloured boxes: the first-person view and the top-down map.
 //!
-//! Pure Rust (no GPU), so it is tested natively. The 3D view is built only from
-//! the participant's current observation plus the static cells it remembers, so
-//! nothing it cannot see reaches the GPU.
+//! Pure Rust (no GPU), so it is tested natively.
+//!
+//! A participant's views ([`first_person`], [`map`]) are built from a
+//! [`PlayerFrame`] (what the participant may know now) plus the page's
+//! [`Memory`] of earlier frames and the public building plan, never from the
+//! simulator: nothing the participant cannot see reaches the GPU, and a page
+//! fed frames by a server draws with the same code. Only the spectator's map
+//! ([`watch_map`]) and the event ticker read the whole `GridSim`.
 
-use usar_core::grid::obs::{self, AGENT, CHANNELS, MARKER, OBJECT, STATE, object};
+use usar_core::grid::obs::{self, AGENT, CARRIED, CHANNELS, MARKER, OBJECT, STATE, object};
 use usar_core::grid::sim::HZ;
-use usar_core::grid::{CompactObs, GridSim, Phase};
+use usar_core::grid::{GridSim, N_AGENTS, Phase};
 use usar_core::map::{Building, Cell, CellIdx};
+use usar_core::role::Role;
+use usar_core::trial::PlayerFrame;
 
 /// One box: centre, full size, colour (linear RGB + unused alpha).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,7 +59,21 @@ pub fn role_colour(code: u8) -> [f32; 3] {
     }
 }
 
-/// Colour of a victim code (see [`obs::victim_code`]).
+/// Colour of a role.
+pub fn colour_of(role: Role) -> [f32; 3] {
+    role_colour(role as u8 + 1)
+}
+
+/// Colour of a marker code (kind in the low 4 bits, placing seat + 1 in the
+/// high 4): the placer's role, from the seats' roles `roles`.
+pub fn marker_colour(roles: &[Role; N_AGENTS], code: u8) -> [f32; 3] {
+    match ((code >> 4) as usize).checked_sub(1) {
+        Some(seat) if seat < N_AGENTS => colour_of(roles[seat]),
+        _ => role_colour(0),
+    }
+}
+
+/// Colour of a victim code (see [`usar_core::grid::obs::victim_code`]).
 pub fn victim_colour(code: u8) -> [f32; 3] {
     match code {
         1 => [0.98, 0.85, 0.15],         // A abrasion
@@ -79,31 +100,50 @@ fn grey(c: [f32; 3]) -> [f32; 3] {
     [g, g, g]
 }
 
-/// What the participant has seen so far: the object code of each cell when last
-/// seen (0 never), and whether it is in view now.
+/// What a page remembers of a participant's earlier frames: the object code
+/// of each cell when last seen (0 never), whether it is in view now, and the
+/// pose before the last step (for smooth camera motion); plus the public
+/// facts of the trial it was made for (plan width, every seat's role).
 #[derive(Clone, Debug)]
 pub struct Memory {
     pub width: usize,
+    /// The role of every seat (public: the team is introduced at the start).
+    pub roles: [Role; N_AGENTS],
     pub last: Vec<[u8; 2]>,
     pub in_view: Vec<bool>,
+    /// Cell and direction index of the frame before the latest one.
+    pub prev_pose: (CellIdx, u8),
+    /// Cell and direction index of the latest frame.
+    pub pose: (CellIdx, u8),
     view_list: Vec<CellIdx>,
+    seen_frame: bool,
 }
 
 impl Memory {
-    pub fn new(b: &Building) -> Memory {
+    pub fn new(b: &Building, roles: [Role; N_AGENTS]) -> Memory {
         Memory {
             width: b.width,
+            roles,
             last: vec![[0, 0]; b.len()],
             in_view: vec![false; b.len()],
+            prev_pose: (0, 0),
+            pose: (0, 0),
             view_list: Vec::new(),
+            seen_frame: false,
         }
     }
 
-    pub fn update(&mut self, o: &CompactObs) {
+    /// Takes in the next frame: what is in view now, and the pose.
+    pub fn update(&mut self, f: &PlayerFrame) {
+        let pose = (f.cell, f.dir as u8);
+        self.prev_pose = if self.seen_frame { self.pose } else { pose };
+        self.pose = pose;
+        self.seen_frame = true;
         for &c in &self.view_list {
             self.in_view[c as usize] = false;
         }
         self.view_list.clear();
+        let o = &f.obs;
         for (&c, e) in o.cells.iter().zip(&o.contents) {
             self.last[c as usize] = [e[OBJECT], e[STATE]];
             self.in_view[c as usize] = true;
@@ -143,11 +183,12 @@ fn push_static(out: &mut Vec<Instance>, x: f32, z: f32, obj: u8, floor: [f32; 3]
     }
 }
 
-/// Boxes of the first-person view for `me` (agent index) from its observation
-/// `o` and its memory (static cells seen earlier, drawn dimmed).
-pub fn first_person(mem: &Memory, o: &CompactObs, me_cell: CellIdx, out: &mut Vec<Instance>) {
+/// Boxes of the first-person view from the participant's frame `f` (what is
+/// in view now) and its memory (static cells seen earlier, drawn dimmed).
+pub fn first_person(mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>) {
     out.clear();
     let w = mem.width;
+    let o = &f.obs;
     // Remembered static structure outside the current view.
     for (k, l) in mem.last.iter().enumerate() {
         if l[0] == 0 || mem.in_view[k] {
@@ -163,18 +204,25 @@ pub fn first_person(mem: &Memory, o: &CompactObs, me_cell: CellIdx, out: &mut Ve
     }
     for (&c, e) in o.cells.iter().zip(&o.contents) {
         let (x, z) = cell_xz(w, c);
-        push_cell(out, x, z, e, c == me_cell);
+        push_cell(out, &mem.roles, x, z, e, c == f.cell);
     }
     // Markers are on the shared map even outside the view; in 3D only those in view.
     for &(c, m) in &o.markers {
         if mem.in_view[c as usize] {
             let (x, z) = cell_xz(w, c);
-            out.push(block(x, z, 0.0, 0.06, 0.5, role_colour((m >> 4) & 0xf)));
+            out.push(block(x, z, 0.0, 0.06, 0.5, marker_colour(&mem.roles, m)));
         }
     }
 }
 
-fn push_cell(out: &mut Vec<Instance>, x: f32, z: f32, e: &[u8; CHANNELS], is_me: bool) {
+fn push_cell(
+    out: &mut Vec<Instance>,
+    roles: &[Role; N_AGENTS],
+    x: f32,
+    z: f32,
+    e: &[u8; CHANNELS],
+    is_me: bool,
+) {
     match e[OBJECT] {
         object::RUBBLE => {
             out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
@@ -198,19 +246,12 @@ fn push_cell(out: &mut Vec<Instance>, x: f32, z: f32, e: &[u8; CHANNELS], is_me:
     }
     if e[AGENT] != 0 && !is_me {
         out.push(block(x, z, 0.0, 1.8, 0.6, role_colour(e[AGENT])));
-        if e[obs::CARRIED] != 0 {
-            out.push(block(x, z, 1.8, 0.3, 0.5, victim_colour(e[obs::CARRIED])));
+        if e[CARRIED] != 0 {
+            out.push(block(x, z, 1.8, 0.3, 0.5, victim_colour(e[CARRIED])));
         }
     }
     if e[MARKER] != 0 {
-        out.push(block(
-            x,
-            z,
-            0.0,
-            0.06,
-            0.5,
-            role_colour((e[MARKER] >> 4) & 0xf),
-        ));
+        out.push(block(x, z, 0.0, 0.06, 0.5, marker_colour(roles, e[MARKER])));
     }
 }
 
@@ -228,11 +269,11 @@ fn tile(x: f32, z: f32, layer: f32, s: f32, c: [f32; 3]) -> Instance {
     }
 }
 
-/// Boxes of the top-down map: the building plan, what `me` has seen (greyed
-/// when out of view), every marker coloured by its placer, own pose.
-pub fn map(sim: &GridSim, me: usize, mem: &Memory, o: &CompactObs, out: &mut Vec<Instance>) {
+/// Boxes of the top-down map: the building plan `b`, what the participant
+/// has seen (greyed when out of view), the markers of the shared map in the
+/// frame `f` (coloured by their placer's role), and the participant's pose.
+pub fn map(b: &Building, mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>) {
     out.clear();
-    let b = sim.building();
     let w = b.width;
     for (k, &cell) in b.cells().iter().enumerate() {
         let (x, z) = cell_xz(w, k as CellIdx);
@@ -257,20 +298,19 @@ pub fn map(sim: &GridSim, me: usize, mem: &Memory, o: &CompactObs, out: &mut Vec
             out.push(tile(x, z, L_PLAN, 1.0, [0.26, 0.26, 0.30]));
         }
     }
-    for &(c, m) in &o.markers {
+    for &(c, m) in &f.obs.markers {
         let (x, z) = cell_xz(w, c);
-        out.push(tile(x, z, L_MARK, 0.7, role_colour((m >> 4) & 0xf)));
+        out.push(tile(x, z, L_MARK, 0.7, marker_colour(&mem.roles, m)));
     }
-    let a = &sim.agents()[me];
-    let (x, z) = cell_xz(w, a.cell);
-    let (dr, dc) = a.dir.delta();
+    let (x, z) = cell_xz(w, f.cell);
+    let (dr, dc) = f.dir.delta();
     out.push(tile(x, z, L_SELF, 1.6, [1.0, 1.0, 1.0]));
     out.push(tile(
         x + dc as f32 * 1.3,
         z + dr as f32 * 1.3,
         L_SELF,
         1.0,
-        role_colour(a.role as u8 + 1),
+        colour_of(f.role),
     ));
 }
 
@@ -329,6 +369,7 @@ pub fn fov_tint(base: [f32; 3], role_code: u8) -> [f32; 3] {
 pub fn watch_map(sim: &GridSim, views: &[&[CellIdx]], out: &mut Vec<Instance>) {
     out.clear();
     let b = sim.building();
+    let roles: [Role; N_AGENTS] = std::array::from_fn(|i| sim.agents()[i].role);
     let w = b.width;
     // Cells seen by someone: tint with the first viewer's role (agent order).
     let mut seen_by = vec![0u8; b.len()];
@@ -368,7 +409,7 @@ pub fn watch_map(sim: &GridSim, views: &[&[CellIdx]], out: &mut Vec<Instance>) {
                 z,
                 L_MARK,
                 0.6,
-                grey(role_colour((e[MARKER] >> 4) & 0xf)),
+                grey(marker_colour(&roles, e[MARKER])),
             ));
         }
     }
@@ -389,21 +430,28 @@ pub fn watch_map(sim: &GridSim, views: &[&[CellIdx]], out: &mut Vec<Instance>) {
 }
 
 /// The phase's name as `#status` publishes it (`data-phase`).
-pub fn phase_name(sim: &GridSim) -> &'static str {
-    match sim.phase() {
+pub fn phase_name(phase: Phase) -> &'static str {
+    match phase {
         Phase::Planning => "planning",
         Phase::Mission => "mission",
         Phase::Ended => "ended",
     }
 }
 
-/// Time left in the current stage (planning, or the whole mission), "m:ss".
-pub fn countdown(sim: &GridSim) -> String {
+/// Steps left in the current stage (planning, or the whole mission) of the
+/// spectator's simulator (a participant's page uses
+/// [`PlayerFrame::stage_steps_left`]).
+pub fn stage_steps_left(sim: &GridSim) -> u32 {
     let step = sim.step_count();
-    let left = match sim.phase() {
+    match sim.phase() {
         Phase::Planning => sim.planning_steps().saturating_sub(step),
         _ => sim.total_steps().saturating_sub(step),
-    } / HZ;
+    }
+}
+
+/// `steps_left` steps as a countdown, "m:ss".
+pub fn countdown(steps_left: u32) -> String {
+    let left = steps_left / HZ;
     format!("{}:{:02}", left / 60, left % 60)
 }
 
@@ -475,29 +523,58 @@ pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
 mod tests {
     use super::*;
     use usar_core::grid::GridConfig;
+    use usar_core::trial::{Seat, Trial, TrialConfig};
+
+    /// The frame of seat 0 of a fresh trial on the default mission.
+    fn first_frame() -> (Trial, PlayerFrame) {
+        let seats = [Seat::human("you"), Seat::human("b"), Seat::human("c")];
+        let mut t = Trial::new(TrialConfig::new(GridConfig::default(), 1, seats)).unwrap();
+        let f = t.frame(0).unwrap();
+        (t, f)
+    }
 
     #[test]
     fn first_person_draws_only_what_is_observed() {
-        let mut sim = GridSim::new(GridConfig::default(), 1).unwrap();
-        let mut o = CompactObs::default();
-        sim.compact_obs(0, &mut o);
-        let mut mem = Memory::new(sim.building());
-        mem.update(&o);
+        let (t, f) = first_frame();
+        let b = t.sim().building();
+        let mut mem = Memory::new(b, t.sim().config().roles);
+        mem.update(&f);
         let mut boxes = Vec::new();
-        first_person(&mem, &o, sim.agents()[0].cell, &mut boxes);
+        first_person(&mem, &f, &mut boxes);
         assert!(!boxes.is_empty());
-        let w = sim.building().width as f32;
+        let w = b.width as f32;
         // Every box lies on an observed cell.
         for i in &boxes {
             let c = (i.center[2].floor() * w + i.center[0].floor()) as CellIdx;
             assert!(
-                o.cells.contains(&c),
+                f.obs.cells.contains(&c),
                 "box outside the view at {:?}",
                 i.center
             );
         }
-        map(&sim, 0, &mem, &o, &mut boxes);
-        assert!(boxes.len() > o.cells.len());
+        map(b, &mem, &f, &mut boxes);
+        assert!(boxes.len() > f.obs.cells.len());
+    }
+
+    #[test]
+    fn memory_keeps_the_previous_pose() {
+        let (t, mut f) = first_frame();
+        let mut mem = Memory::new(t.sim().building(), t.sim().config().roles);
+        mem.update(&f);
+        assert_eq!(mem.prev_pose, mem.pose, "no earlier frame: no motion");
+        let start = f.cell;
+        f.cell += 1;
+        mem.update(&f);
+        assert_eq!((mem.prev_pose.0, mem.pose.0), (start, start + 1));
+    }
+
+    #[test]
+    fn markers_take_their_placers_role_colour() {
+        let roles = [Role::Transporter, Role::Medic, Role::Engineer];
+        // Seat 0 (the transporter) placed it.
+        assert_eq!(marker_colour(&roles, 0x11), colour_of(Role::Transporter));
+        assert_eq!(marker_colour(&roles, 0x32), colour_of(Role::Engineer));
+        assert_eq!(marker_colour(&roles, 0x02), role_colour(0));
     }
 
     #[test]
@@ -532,11 +609,14 @@ mod tests {
     #[test]
     fn status_text_counts_down_the_planning_stage() {
         let mut sim = GridSim::new(GridConfig::default(), 1).unwrap();
-        assert_eq!(phase_name(&sim), "planning");
-        let secs = sim.planning_steps() / HZ;
-        assert_eq!(countdown(&sim), format!("{}:{:02}", secs / 60, secs % 60));
+        assert_eq!(phase_name(sim.phase()), "planning");
+        let left = stage_steps_left(&sim);
+        assert_eq!(left, sim.planning_steps());
+        let secs = left / HZ;
+        assert_eq!(countdown(left), format!("{}:{:02}", secs / 60, secs % 60));
         sim.step(&Default::default());
-        assert!(countdown(&sim).contains(':'));
+        assert_eq!(stage_steps_left(&sim), left - 1);
+        assert_eq!(countdown(61 * HZ), "1:01");
     }
 
     #[test]

@@ -1,100 +1,53 @@
-//! The browser's session log: a [`Recorder`] plus the JSON-lines text it has
-//! produced so far (downloaded from the end screen, replayed natively with
-//! `usar replay FILE`). Pure Rust, so it is tested natively too.
+//! The browser's session log: the JSON-lines text of the lines a
+//! [`Trial`](usar_core::trial::Trial) has written so far (downloaded from the
+//! end screen, replayed natively with `usar replay FILE`).
+//!
+//! The trial does all the recording (steps, chat, interventions, the stop
+//! line); this only collects what it hands out (`StepReport::lines`,
+//! `Trial::take_lines`) and keeps the first error. Pure Rust, so it is tested
+//! natively too.
 
-use usar_core::grid::{AgentInput, GridSim, N_AGENTS};
-use usar_core::log::{Message, PlayerKind, PlayerSpec, Recorder, StopReason};
+use usar_core::log::Message;
+use usar_core::trial::LogSpec;
 
 /// `msg.source` of every line the browser writes.
 pub const SOURCE: &str = "usar-web";
 
-/// A session being recorded.
-#[derive(Debug)]
+/// How a page's trial is logged: `trial_id` names the page, the mission, the
+/// seed and the start time.
+pub fn log_spec(page: &str, mission: &str, seed: u64, now_ms: i64) -> LogSpec {
+    LogSpec {
+        trial_id: format!("{page}-{mission}-{seed}-{now_ms}"),
+        source: SOURCE.to_string(),
+        start_unix_ms: now_ms,
+    }
+}
+
+/// The log of the session so far.
+#[derive(Debug, Default)]
 pub struct Session {
-    rec: Recorder,
     text: String,
     lines: usize,
     error: Option<String>,
 }
 
 impl Session {
-    /// Starts recording `sim` (fresh, not stepped). Agent `human` (if any) is
-    /// recorded as a player of kind `human` named `human_name`; the others as `ai`.
-    pub fn new(
-        sim: &GridSim,
-        human: Option<usize>,
-        human_name: &str,
-        now_ms: i64,
-    ) -> Result<Session, String> {
-        let mut players = PlayerSpec::ai_team(sim.config());
-        if let Some(h) = human {
-            players[h] = PlayerSpec::new(PlayerKind::Human, human_name);
-        }
-        let trial = format!(
-            "web-{}-{}-{}",
-            sim.config().mission,
-            sim.seeds().parent,
-            now_ms
-        );
-        let (rec, start) =
-            Recorder::new(trial, SOURCE, sim, players, now_ms).map_err(|e| e.to_string())?;
-        let mut s = Session {
-            rec,
-            text: String::new(),
-            lines: 0,
-            error: None,
-        };
-        s.push(&start);
-        Ok(s)
+    pub fn new() -> Session {
+        Session::default()
     }
 
-    fn push(&mut self, m: &Message) {
-        self.text.push_str(&m.to_line());
-        self.text.push('\n');
-        self.lines += 1;
-    }
-
-    fn keep(&mut self, r: Result<Message, usar_core::log::RecordError>) {
-        match r {
-            Ok(m) => self.push(&m),
-            Err(e) => {
-                self.error.get_or_insert(e.to_string());
-            }
+    /// Appends the lines the trial handed out.
+    pub fn extend(&mut self, lines: &[Message]) {
+        for m in lines {
+            self.text.push_str(&m.to_line());
+            self.text.push('\n');
+            self.lines += 1;
         }
     }
 
-    /// Records the step `sim` just took with `inputs`.
-    pub fn step(&mut self, sim: &GridSim, inputs: &[AgentInput; N_AGENTS], now_ms: i64) {
-        match self.rec.step(sim, inputs, now_ms) {
-            Ok(ms) => ms.iter().for_each(|m| self.push(m)),
-            Err(e) => {
-                self.error.get_or_insert(e.to_string());
-            }
-        }
-    }
-
-    /// A chat line sent by agent `from` to agents `to` (empty: everyone).
-    pub fn chat(&mut self, from: usize, to: &[u8], text: &str, now_ms: i64) {
-        let players = self.rec.players();
-        let sender = players[from].participant_id.clone();
-        let addressees = to
-            .iter()
-            .filter_map(|&t| players.get(t as usize))
-            .map(|p| p.participant_id.clone())
-            .collect();
-        let r = self.rec.chat(sender, addressees, text, now_ms);
-        self.keep(r);
-    }
-
-    /// Ends the trial: `completed` when the episode is over, `aborted` otherwise.
-    pub fn stop(&mut self, sim: &GridSim, now_ms: i64) {
-        let reason = if sim.done() {
-            StopReason::Completed
-        } else {
-            StopReason::Aborted
-        };
-        let r = self.rec.stop(sim, reason, now_ms);
-        self.keep(r);
+    /// Keeps the first error of the trial (the log is then incomplete).
+    pub fn failed(&mut self, error: &impl std::fmt::Display) {
+        self.error.get_or_insert_with(|| error.to_string());
     }
 
     /// The log so far, one JSON object per line.
@@ -106,22 +59,18 @@ impl Session {
         self.lines
     }
 
-    /// The first recording error (the log is then incomplete).
+    /// The first recording error.
     pub fn error(&self) -> Option<&str> {
         self.error.as_deref()
-    }
-
-    pub fn steps(&self) -> u32 {
-        self.rec.steps()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use usar_core::agents::{AgentParams, Team};
-    use usar_core::grid::{Action, GridConfig, MarkerCommand, MarkerKind};
-    use usar_core::log::{Data, parse_log, replay};
+    use usar_core::grid::{Action, AgentInput, GridConfig, MarkerCommand, MarkerKind};
+    use usar_core::log::{Data, PlayerKind, parse_log, replay};
+    use usar_core::trial::{Seat, Trial, TrialConfig};
 
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
@@ -131,32 +80,30 @@ mod tests {
             mission_steps: Some(60),
             ..GridConfig::default()
         };
-        let mut sim = GridSim::new(config, 5).unwrap();
-        let mut team = Team::new(&sim, AgentParams::default());
-        let mut s = Session::new(&sim, Some(0), "medic (you)", 1_700_000_000_000).unwrap();
+        let t0 = 1_700_000_000_000;
+        let seats = [Seat::human("medic (you)"), Seat::Planner, Seat::Planner];
+        let mut trial =
+            Trial::new(TrialConfig::new(config, 5, seats).logged(log_spec("web", "x", 5, t0)))
+                .unwrap();
+        let mut s = Session::new();
+        s.extend(&trial.take_lines());
         let script = [Action::Forward1, Action::TurnRight, Action::Forward1];
-        let mut t = 1_700_000_000_000;
-        while !sim.done() {
-            let mut inputs = [AgentInput::default(); N_AGENTS];
-            let k = sim.step_count() as usize;
-            inputs[0] = AgentInput {
+        let mut t = t0;
+        while !trial.done() {
+            let k = trial.step_count() as usize;
+            let input = AgentInput {
                 action: script[k % script.len()],
                 marker: (k == 3).then_some(MarkerCommand::Place(MarkerKind::Sos)),
             };
-            for (i, input) in inputs.iter_mut().enumerate().skip(1) {
-                *input = team.act_for(&sim, i);
-            }
-            for line in team.chat().to_vec() {
-                s.chat(line.from as usize, &line.to, &line.text, t);
-            }
             if k == 10 {
-                s.chat(0, &[], "heading west", t);
+                trial.chat(0, &[], "heading west", t).unwrap();
             }
-            sim.step(&inputs);
             t += 250;
-            s.step(&sim, &inputs, t);
+            match trial.step(&[Some(input), None, None], t) {
+                Ok(report) => s.extend(&report.lines),
+                Err(e) => s.failed(&e),
+            }
         }
-        s.stop(&sim, t);
         assert_eq!(s.error(), None);
         let msgs = parse_log(s.text()).unwrap();
         assert_eq!(msgs.len(), s.lines());
@@ -171,6 +118,7 @@ mod tests {
             .count();
         assert_eq!(chats, 1);
         let r = replay(&msgs).unwrap();
+        let sim = trial.sim();
         assert_eq!(r.score, sim.score());
         assert_eq!(r.state_hash, sim.state_hash());
         assert_eq!(r.steps, sim.step_count());

@@ -4,8 +4,9 @@
 use std::cell::Cell;
 use std::rc::Rc;
 use usar_core::grid::geom::Dir;
-use usar_core::grid::{CompactObs, GridConfig, GridSim};
+use usar_core::grid::{GridConfig, GridSim};
 use usar_core::map::{Cell as MapCell, CellIdx};
+use usar_core::trial::PlayerFrame;
 use usar_web::camera;
 use usar_web::gpu::Gpu;
 use usar_web::render::{Renderer, View, Viewport};
@@ -31,12 +32,16 @@ async fn sleep_ms(ms: i32) {
 /// Places agent 0 on `cell` facing `dir` and renders its first-person view; returns RGBA rows.
 async fn render(gpu: &Gpu, sim: &mut GridSim, cell: CellIdx, dir: Dir) -> Vec<u8> {
     sim.set_agent_pose(0, cell, dir).unwrap();
-    let mut o = CompactObs::default();
-    sim.compact_obs(0, &mut o);
-    let mut mem = Memory::new(sim.building());
-    mem.update(&o);
+    let mut frame = PlayerFrame {
+        cell,
+        dir,
+        ..Default::default()
+    };
+    sim.compact_obs(0, &mut frame.obs);
+    let mut mem = Memory::new(sim.building(), sim.config().roles);
+    mem.update(&frame);
     let mut boxes = Vec::new();
-    scene::first_person(&mem, &o, cell, &mut boxes);
+    scene::first_person(&mem, &frame, &mut boxes);
     let w = sim.building().width;
     let (x, z) = (
         (cell as usize % w) as f32 + 0.5,

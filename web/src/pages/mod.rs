@@ -1,6 +1,6 @@
 //! The page's modes, one module each, and the one place that picks the mode
 //! from the URL. A page depends only on the layers below it (`crate::shell`,
-//! `crate::dom`, the drawing modules, `keys`, `session`); no module imports
+//! `crate::dom`, the drawing modules, `hud`, `keys`, `session`); no module imports
 //! a page, and pages do not import each other.
 
 mod graph;

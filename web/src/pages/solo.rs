@@ -2,117 +2,131 @@
 //! role in first person next to the dynamic map; faux-human agents play the
 //! other two.
 //!
-//! Where the simulation is touched: [`Solo::step`] is the one place it
-//! advances (the participant's queued input, the AI teammates' inputs and
-//! chat, the session log); [`Solo::refresh`], [`Solo::hud`] and [`Solo::draw`]
-//! only read the `GridSim` to draw it; [`setup`] creates it, and the chat box
-//! posts to the team.
+//! The page runs a [`Trial`] with the participant in seat 0 and planning
+//! agents in the others: stepping, the AI teammates, chat routing and the
+//! session log all go through it ([`Solo::tick`]). What the page shows comes
+//! from the participant's [`PlayerFrame`] of each tick, the page's
+//! [`Memory`] of earlier frames, and the public plan (building, mission name,
+//! the seats' roles) taken from the catalog at set-up; the page never reads
+//! the simulator, so a page fed frames by a server could draw the same way.
 
-use crate::camera::{self, Mat4};
+use crate::camera;
 use crate::dom::{
     self, AI_NOTE, CARRIED, CHAT_INPUT, DOWNLOAD_LOG, END, EVAC_A, EVAC_B, EVAC_C, FINAL_SCORE,
-    MARKERS, MISSION, POSE, ROLE, ROOM_LABELS, SCORE,
+    MARKERS, MISSION, POSE, ROLE, ROOM_LABELS, SCORE, STATUS,
 };
 use crate::gfx::Gfx;
+use crate::hud::Hud;
 use crate::keys::{self, KeyCommand};
 use crate::render::{View, Viewport};
 use crate::scene::{self, Instance, Memory};
-use crate::session::Session;
+use crate::session::{self, Session};
 use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params};
 use std::cell::RefCell;
 use std::rc::Rc;
-use usar_core::agents::{AgentParams, MsgKind, Team};
+use usar_core::catalog::Catalog;
 use usar_core::grid::sim::HZ;
-use usar_core::grid::{
-    AgentInput, CompactObs, EventKind, GridConfig, GridSim, N_AGENTS, Phase, obs,
-};
-use usar_core::map::CellIdx;
+use usar_core::grid::{AgentInput, GridConfig, N_AGENTS, Phase};
+use usar_core::map::Building;
 use usar_core::role::Role;
+use usar_core::trial::{PlayerFrame, Seat, Trial, TrialConfig, TrialError};
 
 const STEP_MS: f64 = 1000.0 / HZ as f64;
+/// The participant's seat.
+const ME: usize = 0;
 
 struct Solo {
-    sim: GridSim,
-    /// The faux-human agents playing the other two roles.
-    team: Option<Team>,
-    me: usize,
-    obs: CompactObs,
+    trial: Trial,
+    /// The participant's frame of the latest tick.
+    frame: PlayerFrame,
     mem: Memory,
-    queued: AgentInput,
+    /// The building plan (public).
+    plan: Building,
+    /// Horizontal field of view of the first-person camera (radians).
+    hfov: f32,
+    /// Chat names of the seats' participant ids (the roster is public).
+    names: Vec<(String, String)>,
+    /// The participant's input for the next tick (keys pressed since the last).
+    queued: Option<AgentInput>,
     clock: Clock,
-    prev_pose: (CellIdx, u8),
     boxes_fp: Vec<Instance>,
     boxes_map: Vec<Instance>,
-    evacuated: [u32; 3],
-    gfx: Gfx,
-    /// The session log (None if recording could not start).
-    session: Option<Session>,
-    markers_shown: usize,
+    session: Session,
+    /// Markers and blackout as last written to `#markers`.
+    markers_shown: Option<(usize, usize, bool)>,
     labels_for: (i32, i32),
+    gfx: Gfx,
     /// Bumped whenever the boxes change (the renderer re-uploads them).
     scene_key: u64,
     ended_shown: bool,
 }
 
 impl Solo {
-    fn pose(&self) -> (CellIdx, u8) {
-        let a = &self.sim.agents()[self.me];
-        (a.cell, a.dir as u8)
+    /// The chat name of participant `id`.
+    fn name_of<'a>(&'a self, id: &'a str) -> &'a str {
+        self.names
+            .iter()
+            .find(|(pid, _)| pid == id)
+            .map_or(id, |(_, n)| n.as_str())
     }
 
-    /// One simulator step: the participant's queued input and the teammates'
-    /// inputs go in, their chat goes to the chat log and the session log.
-    fn step(&mut self) {
-        let mut inputs = [AgentInput::default(); N_AGENTS];
-        inputs[self.me] = std::mem::take(&mut self.queued);
-        if let Some(team) = self.team.as_mut() {
-            for i in (0..N_AGENTS).filter(|&i| i != self.me) {
-                inputs[i] = team.act_for(&self.sim, i);
+    /// One tick of the trial with the participant's queued input; the
+    /// participant's new frame is taken in.
+    fn tick(&mut self) {
+        let mut human = [None; N_AGENTS];
+        human[ME] = self.queued.take();
+        match self.trial.step(&human, dom::unix_ms()) {
+            Ok(report) => self.session.extend(&report.lines),
+            Err(TrialError::Ended) => return,
+            // The tick may have happened with its log lines lost: keep going,
+            // the download carries the error.
+            Err(e) => self.session.failed(&e),
+        }
+        if let Err(e) = self.trial.frame_into(ME, &mut self.frame) {
+            shell::fail(&e.to_string());
+            return;
+        }
+        self.observe();
+    }
+
+    /// Takes in the latest frame: memory, chat, interventions.
+    fn observe(&mut self) {
+        self.mem.update(&self.frame);
+        let me = &self.trial.players()[ME].participant_id;
+        for line in &self.frame.chat {
+            // The participant's own lines were shown when sent.
+            if &line.sender == me {
+                continue;
             }
-            let me = self.me as u8;
-            for line in team.chat() {
-                if line.from as usize != self.me {
-                    let from = self.sim.agents()[line.from as usize].role.name();
-                    dom::chat_line(from, &line.text);
-                    if line.to.contains(&me) {
-                        dom::advisor_line(&format!("{from} asks you: {}", line.text));
-                    }
-                    if let Some(s) = self.session.as_mut() {
-                        s.chat(line.from as usize, &line.to, &line.text, dom::unix_ms());
-                    }
-                }
+            let from = self.name_of(&line.sender);
+            dom::chat_line(from, &line.text);
+            if line.addressees.contains(me) {
+                dom::advisor_line(&format!("{from} asks you: {}", line.text));
             }
         }
-        self.prev_pose = self.pose();
-        self.sim.step(&inputs);
-        if let Some(s) = self.session.as_mut() {
-            s.step(&self.sim, &inputs, dom::unix_ms());
-            if self.sim.done() {
-                s.stop(&self.sim, dom::unix_ms());
-            }
-        }
-        for e in self.sim.events() {
-            if let EventKind::VictimEvacuated {
-                victim_type,
-                success: true,
-                ..
-            } = e.kind
-            {
-                self.evacuated[victim_type.index()] += 1;
-            }
+        for i in &self.frame.interventions {
+            dom::advisor_line(&i.content);
         }
     }
 
     /// The first-person camera, between the previous pose and the current one.
-    fn camera(&self, aspect: f32) -> Mat4 {
-        let t = if self.sim.phase() == Phase::Ended {
+    fn camera(&self, aspect: f32) -> camera::Mat4 {
+        let t = if self.frame.phase == Phase::Ended {
             1.0
         } else {
             self.clock.fraction()
         };
-        let hfov = (2.0 * self.sim.config().fov.half_angle_deg).to_radians();
-        let w = self.sim.building().width;
-        camera::follow(w, self.prev_pose, self.pose(), t, hfov, aspect)
+        let w = self.plan.width;
+        camera::follow(w, self.mem.prev_pose, self.mem.pose, t, self.hfov, aspect)
+    }
+
+    /// The dynamic map's projection on a canvas of CSS size `(cw, ch)` and the
+    /// map's width.
+    fn map_projection(&self, cw: f32, ch: f32) -> (camera::Mat4, f32) {
+        let map_w = (cw * 0.4).floor();
+        let b = &self.plan;
+        let m = camera::map_view(b.width as f32, b.height as f32, map_w / ch);
+        (m, map_w)
     }
 
     /// Places the room-name labels over the dynamic map (when the canvas size changes).
@@ -127,11 +141,9 @@ impl Solo {
             return;
         };
         root.set_inner_html("");
-        let map_w = (cw as f32 * 0.4).floor();
-        let b = self.sim.building();
-        let m = camera::map_view(b.width as f32, b.height as f32, map_w / ch as f32);
+        let (m, map_w) = self.map_projection(cw as f32, ch as f32);
         let d = dom::doc();
-        for (name, x, z) in scene::room_labels(b) {
+        for (name, x, z) in scene::room_labels(&self.plan) {
             let [nx, ny] = camera::project(&m, [x, 0.5, z]);
             let px = (nx + 1.0) / 2.0 * map_w;
             let py = (1.0 - ny) / 2.0 * ch as f32;
@@ -148,99 +160,77 @@ impl Solo {
             &root.child_element_count().to_string(),
         );
     }
+
+    /// `#markers`: the frame's marker counts, and where the newest own marker
+    /// is drawn on the map (CSS pixels in the canvas).
+    fn markers(&mut self, hud: &Hud) {
+        let shown = (hud.markers, hud.mine, hud.blackout);
+        if self.markers_shown == Some(shown) {
+            return;
+        }
+        self.markers_shown = Some(shown);
+        dom::set_attr(MARKERS, "data-count", &hud.markers.to_string());
+        dom::set_attr(MARKERS, "data-mine", &hud.mine.to_string());
+        dom::set_attr(MARKERS, "data-blackout", &hud.blackout.to_string());
+        dom::set_text(MARKERS, &hud.markers_text());
+        if let Some(c) = hud.newest_mine {
+            let canvas = self.gfx.canvas();
+            let (cw, ch) = (canvas.client_width() as f32, canvas.client_height() as f32);
+            let (m, map_w) = self.map_projection(cw, ch);
+            let (r, col) = self.plan.row_col(c);
+            let [nx, ny] = camera::project(&m, [col as f32 + 0.5, 0.2, r as f32 + 0.5]);
+            let x = (nx + 1.0) / 2.0 * map_w;
+            let y = (1.0 - ny) / 2.0 * ch;
+            dom::set_attr(MARKERS, "data-last-cell", &format!("{r},{col}"));
+            dom::set_attr(MARKERS, "data-last-x", &format!("{x:.1}"));
+            dom::set_attr(MARKERS, "data-last-y", &format!("{y:.1}"));
+        }
+    }
 }
 
 impl Page for Solo {
     fn advance(&mut self, t: f64) -> bool {
-        let due = self.clock.due(t, self.sim.phase() != Phase::Ended);
+        let due = self.clock.due(t, !self.trial.stopped());
         for _ in 0..due {
-            self.step();
+            if self.trial.stopped() {
+                break;
+            }
+            self.tick();
         }
         due > 0
     }
 
     fn refresh(&mut self) {
         self.scene_key += 1;
-        self.sim.compact_obs(self.me, &mut self.obs);
-        self.mem.update(&self.obs);
-        let cell = self.sim.agents()[self.me].cell;
-        scene::first_person(&self.mem, &self.obs, cell, &mut self.boxes_fp);
-        scene::map(
-            &self.sim,
-            self.me,
-            &self.mem,
-            &self.obs,
-            &mut self.boxes_map,
-        );
+        scene::first_person(&self.mem, &self.frame, &mut self.boxes_fp);
+        scene::map(&self.plan, &self.mem, &self.frame, &mut self.boxes_map);
     }
 
     fn hud(&mut self) {
-        let sim = &self.sim;
-        let phase = scene::phase_name(sim);
-        let text = format!("{phase} {}", scene::countdown(sim));
-        shell::status(phase, sim.step_count(), &text);
-        dom::set_text(SCORE, &sim.score().to_string());
-        let a = &sim.agents()[self.me];
-        let (r, c) = sim.building().row_col(a.cell);
-        let dir = ["north", "east", "south", "west"][a.dir as usize];
+        let hud = Hud::from_frame(&self.frame, &self.plan);
+        shell::status(hud.phase, hud.step, &hud.status);
+        dom::set_attr(STATUS, "data-blackout", &hud.blackout.to_string());
+        dom::set_text(SCORE, &hud.score.to_string());
+        let (r, c) = hud.row_col;
         dom::set_attr(POSE, "data-cell", &format!("{r},{c}"));
-        dom::set_attr(POSE, "data-dir", dir);
-        dom::set_text(POSE, &format!("row {r}, col {c}, facing {dir}"));
-        let carried = a.carrying.map_or("nothing".to_string(), |v| {
-            match obs::victim_code(sim, v, Some(a.role)) {
-                1 | 4 => "victim A (abrasion)",
-                2 | 5 => "victim B (bone damage)",
-                3 | 6 => "victim C (critical)",
-                7 => "regular victim (A or B)",
-                _ => "stabilized victim",
-            }
-            .to_string()
-        });
-        dom::set_text(CARRIED, &carried);
-        let n = sim.marker_cells().len();
-        if n != self.markers_shown {
-            self.markers_shown = n;
-            let mine = sim
-                .marker_cells()
-                .iter()
-                .filter(|&&c| sim.marker_at(c).is_some_and(|(_, p)| p as usize == self.me))
-                .count();
-            dom::set_attr(MARKERS, "data-count", &n.to_string());
-            dom::set_attr(MARKERS, "data-mine", &mine.to_string());
-            dom::set_text(MARKERS, &format!("{n} ({mine} yours)"));
-            // Where the newest own marker is drawn on the map (CSS pixels in the canvas).
-            let last = sim
-                .marker_cells()
-                .iter()
-                .rev()
-                .find(|&&c| sim.marker_at(c).is_some_and(|(_, p)| p as usize == self.me));
-            if let Some(&c) = last {
-                let canvas = self.gfx.canvas();
-                let (cw, ch) = (canvas.client_width() as f32, canvas.client_height() as f32);
-                let map_w = (cw * 0.4).floor();
-                let b = sim.building();
-                let m = camera::map_view(b.width as f32, b.height as f32, map_w / ch);
-                let (r, col) = b.row_col(c);
-                let [nx, ny] = camera::project(&m, [col as f32 + 0.5, 0.2, r as f32 + 0.5]);
-                let x = (nx + 1.0) / 2.0 * map_w;
-                let y = (1.0 - ny) / 2.0 * ch;
-                dom::set_attr(MARKERS, "data-last-cell", &format!("{r},{col}"));
-                dom::set_attr(MARKERS, "data-last-x", &format!("{x:.1}"));
-                dom::set_attr(MARKERS, "data-last-y", &format!("{y:.1}"));
-            }
-        }
-        if sim.phase() == Phase::Ended && !self.ended_shown {
+        dom::set_attr(POSE, "data-dir", hud.dir);
+        dom::set_text(POSE, &format!("row {r}, col {c}, facing {}", hud.dir));
+        dom::set_text(CARRIED, hud.carried);
+        self.markers(&hud);
+        if hud.ended() && !self.ended_shown {
             self.ended_shown = true;
-            dom::set_text(FINAL_SCORE, &sim.score().to_string());
-            let [a, b, c] = self.evacuated;
+            dom::set_text(FINAL_SCORE, &hud.score.to_string());
+            let [a, b, c] = hud.evacuated;
             dom::set_text(EVAC_A, &a.to_string());
             dom::set_text(EVAC_B, &b.to_string());
             dom::set_text(EVAC_C, &c.to_string());
-            if let Some(s) = self.session.as_ref() {
-                dom::set_attr(DOWNLOAD_LOG, "data-lines", &s.lines().to_string());
-                if let Some(e) = s.error() {
-                    dom::set_attr(DOWNLOAD_LOG, "data-error", e);
-                }
+            dom::set_attr(
+                DOWNLOAD_LOG,
+                "data-lines",
+                &self.session.lines().to_string(),
+            );
+            if let Some(e) = self.session.error() {
+                dom::set_attr(DOWNLOAD_LOG, "data-error", e);
             }
             dom::show(END, true);
         }
@@ -252,9 +242,7 @@ impl Page for Solo {
             return false;
         };
         let (w, h) = (cw as f32, ch as f32);
-        let map_w = (w * 0.4).floor();
-        let b = self.sim.building();
-        let map_vp = camera::map_view(b.width as f32, b.height as f32, map_w / h);
+        let (map_vp, map_w) = self.map_projection(w, h);
         let fp_vp = self.camera((w - map_w) / h);
         let views = [
             View {
@@ -293,73 +281,70 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         mission: p.mission.clone(),
         ..Default::default()
     };
-    // The participant plays agent 0 in its chosen role; teammates take the other two.
+    // The participant plays seat 0 in its chosen role; teammates take the other two.
     let others: Vec<_> = Role::ALL.into_iter().filter(|&r| r != p.role).collect();
     config.roles = [p.role, others[0], others[1]];
-    let mut sim = GridSim::new(config, p.seed).map_err(|e| e.to_string())?;
-    let me = 0;
+    // The public part of the mission: the plan and the mission's name.
+    let scenario = Catalog::shared()
+        .scenario(&config.mission, &config.region)
+        .map_err(|e| e.to_string())?;
+    let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
+    let roles = config.roles;
+    let me_name = format!("{} (you)", p.role.name());
+    let seats = [Seat::human(me_name.clone()), Seat::Planner, Seat::Planner];
+    let log = session::log_spec("web", &p.mission, p.seed, dom::unix_ms());
+    let mut trial = Trial::new(TrialConfig::new(config, p.seed, seats).logged(log))
+        .map_err(|e| e.to_string())?;
     dom::set_text(ROLE, p.role.name());
     dom::set_attr(ROLE, "data-role", p.role.name());
-    dom::set_text(MISSION, &sim.mission().name.clone());
-    let team = match Team::try_new(&sim, AgentParams::default()) {
-        Ok(t) => {
-            dom::set_text(
-                AI_NOTE,
-                "AI teammates: faux-human agents play the other two roles",
-            );
-            dom::set_attr(AI_NOTE, "data-ai", "agents");
-            Some(t)
-        }
-        Err(e) => {
-            dom::set_text(
-                AI_NOTE,
-                &format!("AI teammates: not available ({e}); they stand still"),
-            );
-            dom::set_attr(AI_NOTE, "data-ai", "none");
-            None
-        }
-    };
+    dom::set_text(MISSION, &scenario.mission.name);
+    dom::set_text(
+        AI_NOTE,
+        "AI teammates: faux-human agents play the other two roles",
+    );
+    dom::set_attr(AI_NOTE, "data-ai", "agents");
     let gfx = shell::gfx().await?;
-    let session = match Session::new(
-        &sim,
-        Some(me),
-        &format!("{} (you)", p.role.name()),
-        dom::unix_ms(),
-    ) {
-        Ok(s) => Some(s),
-        Err(e) => {
-            web_sys::console::error_1(&format!("session log: {e}").into());
-            None
-        }
-    };
-    let mut obs = CompactObs::default();
-    sim.compact_obs(me, &mut obs);
-    let mem = Memory::new(sim.building());
-    let a = &sim.agents()[me];
-    let prev_pose = (a.cell, a.dir as u8);
+    let mut session = Session::new();
+    session.extend(&trial.take_lines());
+    let names = trial
+        .players()
+        .iter()
+        .zip(roles)
+        .enumerate()
+        .map(|(i, (p, role))| {
+            let name = if i == ME {
+                me_name.clone()
+            } else {
+                role.name().to_string()
+            };
+            (p.participant_id.clone(), name)
+        })
+        .collect();
+    let frame = trial.frame(ME).map_err(|e| e.to_string())?;
+    let mem = Memory::new(&scenario.building, roles);
     let mut game = Solo {
-        sim,
-        team,
-        me,
-        obs,
+        trial,
+        frame,
         mem,
-        queued: AgentInput::default(),
+        plan: scenario.building,
+        hfov,
+        names,
+        queued: None,
         clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
-        prev_pose,
         boxes_fp: Vec::new(),
         boxes_map: Vec::new(),
-        evacuated: [0; 3],
-        gfx,
         session,
-        markers_shown: usize::MAX,
+        markers_shown: None,
         labels_for: (0, 0),
+        gfx,
         scene_key: 1,
         ended_shown: false,
     };
+    game.observe();
     game.refresh();
     game.hud();
     let game = Rc::new(RefCell::new(game));
-    install_keys(&game, p.role.name());
+    install_keys(&game);
     install_download(
         game.clone(),
         format!("usar-session-{}-seed{}.jsonl", p.mission, p.seed),
@@ -367,8 +352,8 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     Ok(game)
 }
 
-/// Game keys on the window (queued for the next step), and the chat box.
-fn install_keys(game: &Rc<RefCell<Solo>>, me: &'static str) {
+/// Game keys on the window (queued for the next tick), and the chat box.
+fn install_keys(game: &Rc<RefCell<Solo>>) {
     let key_game = game.clone();
     dom::on_keydown(&dom::window(), move |ev| {
         // Typing in the chat box (or any text field) never moves the player.
@@ -387,7 +372,7 @@ fn install_keys(game: &Rc<RefCell<Solo>>, me: &'static str) {
             Some(KeyCommand::Act(input)) => {
                 ev.prevent_default();
                 let mut g = key_game.borrow_mut();
-                g.queued = keys::merge(g.queued, input);
+                g.queued = Some(keys::merge(g.queued.unwrap_or_default(), input));
             }
             Some(KeyCommand::FocusChat) => {
                 ev.prevent_default();
@@ -411,23 +396,18 @@ fn install_keys(game: &Rc<RefCell<Solo>>, me: &'static str) {
                 let text = input.value();
                 let text = text.trim();
                 if !text.is_empty() {
-                    dom::chat_line(&format!("{me} (you)"), text);
                     let mut g = chat_game.borrow_mut();
-                    let g = &mut *g;
-                    if let Some(s) = g.session.as_mut() {
-                        s.chat(g.me, &[], text, dom::unix_ms());
-                    }
-                    // Free text reaches the AI teammates as a message on their board.
-                    if let Some(team) = g.team.as_mut() {
-                        team.post(
-                            &g.sim,
-                            g.me,
-                            None,
-                            MsgKind::Plan {
-                                text: text.to_string(),
-                            },
-                        );
-                        dom::set_attr(CHAT_INPUT, "data-posted", "team");
+                    // To everyone: logged now, and posted on the AI
+                    // teammates' message board.
+                    match g.trial.chat(ME, &[], text, dom::unix_ms()) {
+                        Ok(()) => {
+                            let g = &mut *g;
+                            g.session.extend(&g.trial.take_lines());
+                            let me = g.names[ME].1.clone();
+                            dom::chat_line(&me, text);
+                            dom::set_attr(CHAT_INPUT, "data-posted", "team");
+                        }
+                        Err(e) => dom::advisor_line(&format!("chat not sent: {e}")),
                     }
                 }
                 input.set_value("");
@@ -445,11 +425,11 @@ fn install_keys(game: &Rc<RefCell<Solo>>, me: &'static str) {
 fn install_download(game: Rc<RefCell<Solo>>, name: String) {
     dom::on(DOWNLOAD_LOG, "click", move |_| {
         let g = game.borrow();
-        let Some(s) = g.session.as_ref() else {
+        if g.session.lines() == 0 {
             shell::fail("no session log was recorded");
             return;
-        };
-        if let Err(e) = dom::download(&name, s.text()) {
+        }
+        if let Err(e) = dom::download(&name, g.session.text()) {
             shell::fail(&e);
         }
     });

@@ -3,10 +3,12 @@
 //! event ticker, pause / single step / playback speed, and a first-person view
 //! that follows a chosen agent (or is hidden).
 //!
-//! Where the simulation is touched: [`Watch::step`] is the one place it
-//! advances (the team's inputs and chat, the session log, the ticker);
-//! [`Watch::refresh`], [`Watch::hud`] and [`Watch::draw`] only read the
-//! `GridSim` to draw it; [`setup`] creates it.
+//! The page runs a [`Trial`] with a planning agent in every seat; stepping,
+//! chat routing and the session log go through it ([`Watch::tick`]). The
+//! spectator is the trusted view, so the map, the HUD and the ticker read the
+//! whole simulator (`Trial::sim`) and the agents' tasks (`Trial::team`); the
+//! first-person view of a followed agent is drawn from that agent's
+//! [`PlayerFrame`], as the solo page draws its participant's.
 
 use crate::camera::{self, Mat4};
 use crate::dom::{
@@ -17,14 +19,14 @@ use crate::dom::{
 use crate::gfx::Gfx;
 use crate::render::{View, Viewport};
 use crate::scene::{self, Instance, Memory};
-use crate::session::Session;
+use crate::session::{self, Session};
 use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params};
 use std::cell::RefCell;
 use std::rc::Rc;
-use usar_core::agents::{AgentParams, Team};
 use usar_core::grid::sim::HZ;
-use usar_core::grid::{CompactObs, GridConfig, GridSim, N_AGENTS, Phase};
+use usar_core::grid::{GridConfig, N_AGENTS, Phase};
 use usar_core::map::CellIdx;
+use usar_core::trial::{PlayerFrame, Seat, Trial, TrialConfig, TrialError};
 use wasm_bindgen::JsCast;
 use web_sys::HtmlSelectElement;
 
@@ -32,55 +34,57 @@ const STEP_MS: f64 = 1000.0 / HZ as f64;
 const TICKER_LINES: u32 = 14;
 
 struct Watch {
-    sim: GridSim,
-    team: Team,
-    views: Vec<Vec<CellIdx>>,
+    trial: Trial,
+    /// Every agent's frame of the latest tick (its view is tinted on the map).
+    frames: [PlayerFrame; N_AGENTS],
     boxes_map: Vec<Instance>,
     boxes_fp: Vec<Instance>,
+    /// What each agent has seen, and its previous pose (for the followed one).
     mems: Vec<Memory>,
-    obs: CompactObs,
+    /// Chat names of the seats' participant ids.
+    names: Vec<(String, String)>,
     follow: Option<usize>,
     paused: bool,
     step_once: u32,
     clock: Clock,
-    prev: [(CellIdx, u8); N_AGENTS],
-    session: Option<Session>,
+    session: Session,
     gfx: Gfx,
     ended_shown: bool,
     scene_key: u64,
 }
 
 impl Watch {
-    /// One simulator step: the team's inputs go in, its chat goes to the chat
-    /// log and the session log, the step's events to the ticker.
-    fn step(&mut self) {
-        let inputs = self.team.act(&self.sim);
-        for line in self.team.chat() {
-            let from = self.sim.agents()[line.from as usize].role.name();
-            dom::chat_line(from, &line.text);
-            if let Some(s) = self.session.as_mut() {
-                s.chat(line.from as usize, &line.to, &line.text, dom::unix_ms());
-            }
-        }
-        self.prev = std::array::from_fn(|i| {
-            let a = &self.sim.agents()[i];
-            (a.cell, a.dir as u8)
-        });
-        self.sim.step(&inputs);
-        if let Some(s) = self.session.as_mut() {
-            s.step(&self.sim, &inputs, dom::unix_ms());
-            if self.sim.done() {
-                s.stop(&self.sim, dom::unix_ms());
-            }
-        }
-        let step = self.sim.step_count();
-        let lines: Vec<String> = self
-            .sim
-            .events()
+    /// The chat name of participant `id`.
+    fn name_of<'a>(&'a self, id: &'a str) -> &'a str {
+        self.names
             .iter()
-            .filter_map(|e| scene::event_text(&self.sim, e))
+            .find(|(pid, _)| pid == id)
+            .map_or(id, |(_, n)| n.as_str())
+    }
+
+    /// One tick of the trial: the team acts, its chat goes to the chat log,
+    /// the log lines to the session log, the tick's events to the ticker.
+    fn tick(&mut self) {
+        let report = match self.trial.step(&[None; N_AGENTS], dom::unix_ms()) {
+            Ok(r) => r,
+            Err(TrialError::Ended) => return,
+            Err(e) => {
+                self.session.failed(&e);
+                return;
+            }
+        };
+        self.session.extend(&report.lines);
+        for line in &report.chat {
+            dom::chat_line(self.name_of(&line.sender), &line.text);
+        }
+        let sim = self.trial.sim();
+        let step = sim.step_count();
+        let lines: Vec<String> = report
+            .events
+            .iter()
+            .filter_map(|e| scene::event_text(sim, e))
             .collect();
-        let clock = scene::countdown(&self.sim);
+        let clock = scene::countdown(scene::stage_steps_left(sim));
         for l in lines {
             if let Some(li) = dom::prepend_line(EVENT_TICKER, &format!("{clock} {l}"), TICKER_LINES)
             {
@@ -99,34 +103,50 @@ impl Watch {
     /// The first-person camera following agent `i`, between its previous pose
     /// and the current one.
     fn camera(&self, i: usize, aspect: f32) -> Mat4 {
-        let t = if self.paused || self.sim.phase() == Phase::Ended {
+        let sim = self.trial.sim();
+        let t = if self.paused || sim.phase() == Phase::Ended {
             1.0
         } else {
             self.clock.fraction()
         };
-        let a = &self.sim.agents()[i];
-        let hfov = (2.0 * self.sim.config().fov.half_angle_deg).to_radians();
-        let w = self.sim.building().width;
-        camera::follow(w, self.prev[i], (a.cell, a.dir as u8), t, hfov, aspect)
+        let hfov = (2.0 * sim.config().fov.half_angle_deg).to_radians();
+        let m = &self.mems[i];
+        camera::follow(sim.building().width, m.prev_pose, m.pose, t, hfov, aspect)
+    }
+
+    /// Every agent's frame of the latest tick; the followed agent's memory
+    /// takes its frame in.
+    fn take_frames(&mut self) {
+        for (i, f) in self.frames.iter_mut().enumerate() {
+            if let Err(e) = self.trial.frame_into(i, f) {
+                shell::fail(&e.to_string());
+            }
+        }
+        if let Some(i) = self.follow {
+            self.mems[i].update(&self.frames[i]);
+        }
     }
 }
 
 impl Page for Watch {
     fn advance(&mut self, t: f64) -> bool {
-        let running = self.sim.phase() != Phase::Ended;
+        let running = !self.trial.stopped();
         let mut stepped = false;
         if running && self.paused {
             self.clock.hold();
             if self.step_once > 0 {
                 self.step_once -= 1;
-                self.step();
+                self.tick();
                 stepped = true;
             }
         }
         // A paused clock keeps its frame time so resuming starts from now.
         let due = self.clock.due(t, running && !self.paused);
         for _ in 0..due {
-            self.step();
+            if self.trial.stopped() {
+                break;
+            }
+            self.tick();
             stepped = true;
         }
         stepped
@@ -134,30 +154,29 @@ impl Page for Watch {
 
     fn refresh(&mut self) {
         self.scene_key += 1;
-        for i in 0..N_AGENTS {
-            self.views[i] = self.sim.visible(i).to_vec();
-        }
-        let refs: Vec<&[CellIdx]> = self.views.iter().map(|v| v.as_slice()).collect();
-        scene::watch_map(&self.sim, &refs, &mut self.boxes_map);
-        if let Some(i) = self.follow {
-            self.sim.compact_obs(i, &mut self.obs);
-            self.mems[i].update(&self.obs);
-            let cell = self.sim.agents()[i].cell;
-            scene::first_person(&self.mems[i], &self.obs, cell, &mut self.boxes_fp);
-        } else {
-            self.boxes_fp.clear();
+        self.take_frames();
+        let views: Vec<&[CellIdx]> = self.frames.iter().map(|f| f.obs.cells.as_slice()).collect();
+        scene::watch_map(self.trial.sim(), &views, &mut self.boxes_map);
+        match self.follow {
+            Some(i) => scene::first_person(&self.mems[i], &self.frames[i], &mut self.boxes_fp),
+            None => self.boxes_fp.clear(),
         }
     }
 
     fn hud(&mut self) {
-        let sim = &self.sim;
-        let phase = scene::phase_name(sim);
+        let sim = self.trial.sim();
+        let phase = scene::phase_name(sim.phase());
         let paused = if self.paused { " (paused)" } else { "" };
-        let text = format!("{phase} {}{paused}", scene::countdown(sim));
+        let left = scene::countdown(scene::stage_steps_left(sim));
+        let text = format!("{phase} {left}{paused}");
         shell::status(phase, sim.step_count(), &text);
         dom::set_text(SCORE, &sim.score().to_string());
+        let team = self.trial.team();
         let tasks: Vec<String> = (0..N_AGENTS)
-            .map(|i| format!("{} {}", sim.agents()[i].role.name(), self.team.task_name(i)))
+            .map(|i| {
+                let task = team.map_or("", |t| t.task_name(i));
+                format!("{} {task}", sim.agents()[i].role.name())
+            })
             .collect();
         dom::set_text(POSE, &tasks.join(" · "));
         let n = sim.marker_cells().len();
@@ -170,8 +189,13 @@ impl Page for Watch {
             dom::set_text(EVAC_A, &ev.a.to_string());
             dom::set_text(EVAC_B, &ev.b.to_string());
             dom::set_text(EVAC_C, &ev.c.to_string());
-            if let Some(s) = self.session.as_ref() {
-                dom::set_attr(DOWNLOAD_LOG, "data-lines", &s.lines().to_string());
+            dom::set_attr(
+                DOWNLOAD_LOG,
+                "data-lines",
+                &self.session.lines().to_string(),
+            );
+            if let Some(e) = self.session.error() {
+                dom::set_attr(DOWNLOAD_LOG, "data-error", e);
             }
             dom::show(END, true);
         }
@@ -187,7 +211,7 @@ impl Page for Watch {
         } else {
             w
         };
-        let b = self.sim.building();
+        let b = self.trial.sim().building();
         let map_vp = camera::map_view(b.width as f32, b.height as f32, map_w / h);
         let mut views = vec![View {
             viewport: Viewport {
@@ -233,8 +257,11 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Watch>>, String> {
         mission: p.mission.clone(),
         ..Default::default()
     };
-    let sim = GridSim::new(config, p.seed).map_err(|e| e.to_string())?;
-    let team = Team::try_new(&sim, AgentParams::default()).map_err(|e| e.to_string())?;
+    let seats = [Seat::Planner, Seat::Planner, Seat::Planner];
+    let log = session::log_spec("web", &p.mission, p.seed, dom::unix_ms());
+    let mut trial = Trial::new(TrialConfig::new(config, p.seed, seats).logged(log))
+        .map_err(|e| e.to_string())?;
+    let sim = trial.sim();
     dom::set_text(ROLE, "spectator");
     dom::set_attr(ROLE, "data-role", "spectator");
     dom::set_text(MISSION, &sim.mission().name.clone());
@@ -244,37 +271,41 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Watch>>, String> {
     );
     dom::set_attr(AI_NOTE, "data-ai", "agents");
     let gfx = shell::gfx().await?;
-    let session = Session::new(&sim, None, "", dom::unix_ms()).ok();
-    let follow = None;
-    let prev = std::array::from_fn(|i| {
-        let a = &sim.agents()[i];
-        (a.cell, a.dir as u8)
-    });
-    let mems = (0..N_AGENTS).map(|_| Memory::new(sim.building())).collect();
+    let sim = trial.sim();
+    let roles = sim.config().roles;
+    let mems = (0..N_AGENTS)
+        .map(|_| Memory::new(sim.building(), roles))
+        .collect();
+    let names = trial
+        .players()
+        .iter()
+        .zip(roles)
+        .map(|(p, r)| (p.participant_id.clone(), r.name().to_string()))
+        .collect();
+    let mut session = Session::new();
+    session.extend(&trial.take_lines());
     let mut w = Watch {
-        team,
-        views: vec![Vec::new(); N_AGENTS],
+        trial,
+        frames: Default::default(),
         boxes_map: Vec::new(),
         boxes_fp: Vec::new(),
         mems,
-        obs: CompactObs::default(),
-        follow,
+        names,
+        follow: None,
         paused: false,
         step_once: 0,
         clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
-        prev,
         session,
         gfx,
         ended_shown: false,
         scene_key: 1,
-        sim,
     };
     // The follow menu names the agents by role.
     if let Some(sel) = dom::select(FOLLOW) {
-        for i in 0..N_AGENTS {
+        for (i, role) in roles.iter().enumerate() {
             if let Ok(o) = dom::doc().create_element("option") {
                 let _ = o.set_attribute("value", &i.to_string());
-                o.set_text_content(Some(&format!("follow {}", w.sim.agents()[i].role.name())));
+                o.set_text_content(Some(&format!("follow {}", role.name())));
                 let _ = sel.append_child(&o);
             }
         }
@@ -335,8 +366,8 @@ fn install(w: &Rc<RefCell<Watch>>, log_name: String) {
     });
     let g = w.clone();
     dom::on(DOWNLOAD_LOG, "click", move |_| {
-        if let Some(s) = g.borrow().session.as_ref() {
-            let _ = dom::download(&log_name, s.text());
+        if let Err(e) = dom::download(&log_name, g.borrow().session.text()) {
+            shell::fail(&e);
         }
     });
     let g = w.clone();
