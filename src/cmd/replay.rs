@@ -1,14 +1,21 @@
 //! `usar replay LOG`: re-simulates a session log and checks that it
 //! reproduces what was recorded (see `docs/session-log.md`).
 
+use clap::Args;
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use usar_core::log::{parse_log, replay};
 
 /// Exit status when the log cannot be read or is not a well-formed trial.
 pub const EXIT_MALFORMED: i32 = 1;
 /// Exit status when re-simulating the log gives something else than it records.
 pub const EXIT_DIVERGENCE: i32 = 2;
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// The session log (JSON Lines, docs/session-log.md).
+    pub log: PathBuf,
+}
 
 /// The one-line summary printed on success.
 #[derive(Debug, Serialize)]

@@ -1,4 +1,6 @@
-//! `usar maps render`: draws a mission on a region as a PNG.
+//! Pictures of the maps (`usar maps render`): a mission on a region drawn
+//! as a PNG, for documents and for checking a conversion by eye. Unrelated to
+//! the browser client's wgpu renderer (`web/`).
 //!
 //! The map is one square of `scale` pixels per 1 m cell (grid row 0, the
 //! smallest Minecraft z, at the top; column 0, the smallest x, at the left),
@@ -50,7 +52,7 @@ pub fn type_colour(t: VictimType) -> Rgb<u8> {
     }
 }
 
-/// `usar maps render`: renders `mission` on `region` and writes a PNG to `out`.
+/// `usar maps render`: draws `mission` on `region` and writes a PNG to `out`.
 /// Returns the picture's size in pixels.
 pub fn run(
     catalog: &Catalog,
@@ -63,7 +65,7 @@ pub fn run(
         bail!("--scale must be 1..={MAX_SCALE} pixels per cell, got {scale}");
     }
     let scenario = catalog.scenario(mission, region)?;
-    let img = render(&scenario, scale);
+    let img = picture(&scenario, scale);
     let write = || -> Result<()> {
         let mut file = std::io::BufWriter::new(std::fs::File::create(out)?);
         img.write_with_encoder(PngEncoder::new_with_quality(
@@ -79,7 +81,7 @@ pub fn run(
 }
 
 /// Draws a scenario: the map (`scale` pixels per cell) above a legend strip.
-pub fn render(s: &Scenario, scale: u32) -> RgbImage {
+pub fn picture(s: &Scenario, scale: u32) -> RgbImage {
     let b = &s.building;
     let m = &s.mission;
     let map_w = b.width as u32 * scale;

@@ -5,8 +5,23 @@
 //! the client: any static file server works.
 
 use anyhow::{Context, Result};
-use std::path::Path;
+use clap::Args;
+use std::path::{Path, PathBuf};
 use tower_http::services::ServeDir;
+
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// Port on 127.0.0.1 (0: any free port; the printed URL names it).
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// Directory to serve (the repository root holds index.html).
+    #[arg(long, default_value = ".")]
+    pub dir: PathBuf,
+}
+
+pub fn run(args: &ServeArgs) -> Result<()> {
+    serve(args.port, &args.dir)
+}
 
 pub fn serve(port: u16, dir: &Path) -> Result<()> {
     anyhow::ensure!(dir.is_dir(), "{} is not a directory", dir.display());

@@ -1,18 +1,16 @@
-//! `usar graph …` (the room-graph environment: statistics, baselines) and
-//! `usar bench graph` (its throughput on one core).
+//! `usar graph …`: the room-graph environment's statistics and baselines
+//! (its throughput is `usar bench graph`, in [`super::bench`]).
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use serde::Serialize;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 use usar_core::catalog::Catalog;
 use usar_core::graph::policy::{
     self, Evaluation, GreedyPolicy, Knowledge, RandomPolicy, TeamPolicy,
 };
 use usar_core::graph::{
-    BuildOptions, DEFAULT_MISSION, EnvConfig, GRAPH_REGIONS, GraphEnv, GraphMap, GraphStats,
-    Randomize, RubbleCount, VecEnv,
+    BuildOptions, DEFAULT_MISSION, EnvConfig, GRAPH_REGIONS, GraphMap, GraphStats, Randomize,
+    RubbleCount,
 };
 
 #[derive(Subcommand, Debug)]
@@ -189,115 +187,4 @@ pub fn baselines(
         }
     }
     Ok(out)
-}
-
-/// `usar bench graph` arguments.
-#[derive(Args, Debug, Clone)]
-pub struct BenchGraphArgs {
-    #[arg(long, default_value = "full")]
-    pub region: String,
-    #[arg(long, default_value = DEFAULT_MISSION)]
-    pub mission: String,
-    /// Seconds to run each measurement.
-    #[arg(long, default_value_t = 3.0)]
-    pub seconds: f64,
-    #[arg(long)]
-    pub json: bool,
-}
-
-#[derive(Debug, Serialize)]
-pub struct GraphBench {
-    /// Joint steps per second, one environment, observations + state + masks every step.
-    pub steps_per_sec: f64,
-    pub region: String,
-    /// Dynamics and masks only.
-    pub steps_per_sec_no_obs: f64,
-    /// 64 environments in a `VecEnv` (one thread), total joint steps per second.
-    pub steps_per_sec_vec64: f64,
-    pub mission: String,
-    pub nodes: usize,
-    pub agents: usize,
-}
-
-fn timed(seconds: f64, mut chunk: impl FnMut() -> u64) -> f64 {
-    // Warm up, then run chunks until the time is up.
-    chunk();
-    let limit = Duration::from_secs_f64(seconds.max(0.01));
-    let start = Instant::now();
-    let mut steps = 0u64;
-    while start.elapsed() < limit {
-        steps += chunk();
-    }
-    steps as f64 / start.elapsed().as_secs_f64()
-}
-
-/// The measurements of `usar bench graph`.
-pub fn bench(args: &BenchGraphArgs) -> Result<GraphBench> {
-    let catalog = Catalog::builtin();
-    let map = Arc::new(
-        GraphMap::build(
-            &catalog,
-            &args.mission,
-            &args.region,
-            &BuildOptions::default(),
-        )
-        .with_context(|| format!("building the graph of {} on {}", args.mission, args.region))?,
-    );
-    let cfg = EnvConfig::default();
-    const CHUNK: u64 = 1 << 16;
-    let mut env = GraphEnv::new(Arc::clone(&map), cfg.clone(), 1)?;
-    let mut obs = env.new_obs();
-    let mut rng = usar_core::seed::rng(7);
-    let mut sink = 0.0;
-    let with_obs = timed(args.seconds, || {
-        sink += policy::random_rollout(&mut env, Some(&mut obs), &mut rng, CHUNK);
-        CHUNK
-    });
-    let mut env = GraphEnv::new(Arc::clone(&map), cfg.clone(), 1)?;
-    let no_obs = timed(args.seconds, || {
-        sink += policy::random_rollout(&mut env, None, &mut rng, CHUNK);
-        CHUNK
-    });
-    let n_envs = 64;
-    let mut v = VecEnv::new(&map, &cfg, n_envs, 3, true)?;
-    let n = v.env(0).n_agents();
-    let mut actions = vec![0u32; n_envs * n];
-    let vec64 = timed(args.seconds, || {
-        let rounds = CHUNK / n_envs as u64;
-        for _ in 0..rounds {
-            for (i, e) in v.envs().iter().enumerate() {
-                for a in 0..n {
-                    actions[i * n + a] = policy::sample_valid(e, a, &mut rng);
-                }
-            }
-            v.step(&actions)
-                .expect("actions drawn from the masks are valid");
-            sink += v.rewards()[0] as f64;
-        }
-        rounds * n_envs as u64
-    });
-    std::hint::black_box(sink);
-    Ok(GraphBench {
-        steps_per_sec: with_obs,
-        region: args.region.clone(),
-        steps_per_sec_no_obs: no_obs,
-        steps_per_sec_vec64: vec64,
-        mission: args.mission.clone(),
-        nodes: map.n_nodes(),
-        agents: n,
-    })
-}
-
-/// `usar bench graph`: prints the figures.
-pub fn bench_cli(args: &BenchGraphArgs) -> Result<()> {
-    let r = bench(args)?;
-    if args.json {
-        println!("{}", serde_json::to_string(&r)?);
-    } else {
-        println!(
-            "graph {} ({} nodes): {:.0} joint steps/s with obs and masks, {:.0} without, {:.0} in a VecEnv of 64",
-            r.region, r.nodes, r.steps_per_sec, r.steps_per_sec_no_obs, r.steps_per_sec_vec64
-        );
-    }
-    Ok(())
 }

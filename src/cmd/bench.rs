@@ -1,0 +1,256 @@
+//! `usar bench …`: throughput of the simulators on one core (`grid`,
+//! `graph`).
+//!
+//! `usar bench grid`: full mission map, three agents, uniformly random basic actions (drawn up
+//! front so the generator's cost is not measured), no planning stage, episodes
+//! reset when they end. Three figures:
+//! - `steps_per_sec_no_obs`: dynamics only;
+//! - `steps_per_sec`: dynamics plus every agent's visibility and compact
+//!   observation (visible cells and their contents) every step;
+//! - `steps_per_sec_dense_obs`: as above plus the three (ROW, COL, 6) tensors.
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use rand::RngExt;
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use usar_core::catalog::Catalog;
+use usar_core::graph::{
+    BuildOptions, DEFAULT_MISSION, EnvConfig, GraphEnv, GraphMap, VecEnv, policy,
+};
+use usar_core::grid::{Action, AgentInput, CompactObs, DenseObs, GridConfig, GridSim};
+
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Graph simulator: joint steps per second with observations and masks.
+    Graph(BenchGraphArgs),
+    /// Grid simulator: joint steps per second with and without observations.
+    Grid(BenchGridArgs),
+}
+
+pub fn run(cmd: BenchCommand) -> Result<()> {
+    match cmd {
+        BenchCommand::Graph(args) => graph_cli(&args),
+        BenchCommand::Grid(args) => grid_cli(&args),
+    }
+}
+
+/// `usar bench grid` arguments.
+#[derive(Args, Debug)]
+pub struct BenchGridArgs {
+    #[arg(long, default_value = "saturn-a")]
+    pub mission: String,
+    /// Seconds to run each of the three measurements.
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct GridBench {
+    pub steps_per_sec: f64,
+    pub steps_per_sec_dense_obs: f64,
+    pub steps_per_sec_no_obs: f64,
+    pub agents: usize,
+    pub mission: String,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Mode {
+    NoObs,
+    Compact,
+    Dense,
+}
+
+fn inputs(seed: u64, n: usize) -> Vec<[AgentInput; 3]> {
+    let mut rng = usar_core::seed::rng(seed);
+    (0..n)
+        .map(|_| {
+            std::array::from_fn(|_| Action::BASIC[rng.random_range(0..Action::BASIC.len())].into())
+        })
+        .collect()
+}
+
+fn grid_run(mission: &str, mode: Mode, min_time: Duration) -> Result<f64> {
+    let config = GridConfig {
+        mission: mission.to_string(),
+        planning: false,
+        ..GridConfig::default()
+    };
+    let mut sim = GridSim::new(config, 1)?;
+    let script = inputs(2, 1 << 16);
+    let mut compact = CompactObs::default();
+    let mut dense = DenseObs::new(&sim);
+    let mut episode = 1;
+    let mut steps = 0u64;
+    let start = Instant::now();
+    let mut sink = 0usize;
+    loop {
+        for chunk in script.chunks(4096) {
+            for joint in chunk {
+                let out = sim.step(joint);
+                match mode {
+                    Mode::NoObs => {}
+                    Mode::Compact => {
+                        for i in 0..3 {
+                            sim.compact_obs(i, &mut compact);
+                            sink += compact.cells.len();
+                        }
+                    }
+                    Mode::Dense => {
+                        dense.update(&mut sim);
+                        sink += dense.agent(0)[0] as usize;
+                    }
+                }
+                if out.done {
+                    episode += 1;
+                    sim.reset(episode)?;
+                }
+            }
+            steps += chunk.len() as u64;
+            if start.elapsed() >= min_time {
+                std::hint::black_box(sink);
+                return Ok(steps as f64 / start.elapsed().as_secs_f64());
+            }
+        }
+    }
+}
+
+/// The measurements of `usar bench grid`.
+pub fn grid(mission: &str, seconds: f64) -> Result<GridBench> {
+    let t = Duration::from_secs_f64(seconds.max(0.1));
+    Ok(GridBench {
+        steps_per_sec_no_obs: grid_run(mission, Mode::NoObs, t)?,
+        steps_per_sec: grid_run(mission, Mode::Compact, t)?,
+        steps_per_sec_dense_obs: grid_run(mission, Mode::Dense, t)?,
+        agents: 3,
+        mission: mission.to_string(),
+    })
+}
+
+/// `usar bench grid`: prints the figures.
+fn grid_cli(args: &BenchGridArgs) -> Result<()> {
+    let r = grid(&args.mission, args.seconds)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "grid {}: {:.0} steps/s (compact obs), {:.0} (dense obs), {:.0} (no obs)",
+            r.mission, r.steps_per_sec, r.steps_per_sec_dense_obs, r.steps_per_sec_no_obs
+        );
+    }
+    Ok(())
+}
+
+/// `usar bench graph` arguments.
+#[derive(Args, Debug, Clone)]
+pub struct BenchGraphArgs {
+    #[arg(long, default_value = "full")]
+    pub region: String,
+    #[arg(long, default_value = DEFAULT_MISSION)]
+    pub mission: String,
+    /// Seconds to run each measurement.
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct GraphBench {
+    /// Joint steps per second, one environment, observations + state + masks every step.
+    pub steps_per_sec: f64,
+    pub region: String,
+    /// Dynamics and masks only.
+    pub steps_per_sec_no_obs: f64,
+    /// 64 environments in a `VecEnv` (one thread), total joint steps per second.
+    pub steps_per_sec_vec64: f64,
+    pub mission: String,
+    pub nodes: usize,
+    pub agents: usize,
+}
+
+fn timed(seconds: f64, mut chunk: impl FnMut() -> u64) -> f64 {
+    // Warm up, then run chunks until the time is up.
+    chunk();
+    let limit = Duration::from_secs_f64(seconds.max(0.01));
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed() < limit {
+        steps += chunk();
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
+}
+
+/// The measurements of `usar bench graph`.
+pub fn graph(args: &BenchGraphArgs) -> Result<GraphBench> {
+    let catalog = Catalog::builtin();
+    let map = Arc::new(
+        GraphMap::build(
+            &catalog,
+            &args.mission,
+            &args.region,
+            &BuildOptions::default(),
+        )
+        .with_context(|| format!("building the graph of {} on {}", args.mission, args.region))?,
+    );
+    let cfg = EnvConfig::default();
+    const CHUNK: u64 = 1 << 16;
+    let mut env = GraphEnv::new(Arc::clone(&map), cfg.clone(), 1)?;
+    let mut obs = env.new_obs();
+    let mut rng = usar_core::seed::rng(7);
+    let mut sink = 0.0;
+    let with_obs = timed(args.seconds, || {
+        sink += policy::random_rollout(&mut env, Some(&mut obs), &mut rng, CHUNK);
+        CHUNK
+    });
+    let mut env = GraphEnv::new(Arc::clone(&map), cfg.clone(), 1)?;
+    let no_obs = timed(args.seconds, || {
+        sink += policy::random_rollout(&mut env, None, &mut rng, CHUNK);
+        CHUNK
+    });
+    let n_envs = 64;
+    let mut v = VecEnv::new(&map, &cfg, n_envs, 3, true)?;
+    let n = v.env(0).n_agents();
+    let mut actions = vec![0u32; n_envs * n];
+    let vec64 = timed(args.seconds, || {
+        let rounds = CHUNK / n_envs as u64;
+        for _ in 0..rounds {
+            for (i, e) in v.envs().iter().enumerate() {
+                for a in 0..n {
+                    actions[i * n + a] = policy::sample_valid(e, a, &mut rng);
+                }
+            }
+            v.step(&actions)
+                .expect("actions drawn from the masks are valid");
+            sink += v.rewards()[0] as f64;
+        }
+        rounds * n_envs as u64
+    });
+    std::hint::black_box(sink);
+    Ok(GraphBench {
+        steps_per_sec: with_obs,
+        region: args.region.clone(),
+        steps_per_sec_no_obs: no_obs,
+        steps_per_sec_vec64: vec64,
+        mission: args.mission.clone(),
+        nodes: map.n_nodes(),
+        agents: n,
+    })
+}
+
+/// `usar bench graph`: prints the figures.
+fn graph_cli(args: &BenchGraphArgs) -> Result<()> {
+    let r = graph(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "graph {} ({} nodes): {:.0} joint steps/s with obs and masks, {:.0} without, {:.0} in a VecEnv of 64",
+            r.region, r.nodes, r.steps_per_sec, r.steps_per_sec_no_obs, r.steps_per_sec_vec64
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,20 @@
+//! One module per `usar` command: its arguments (clap) and what it does.
+//!
+//! - [`maps`]: `usar maps import|stats|render`, with the converter in
+//!   [`import`] and the PNG pictures in [`picture`];
+//! - [`graph`]: `usar graph stats|baselines`;
+//! - [`bench`]: `usar bench grid|graph|web`;
+//! - [`generate`]: `usar generate`;
+//! - [`replay`]: `usar replay LOG`;
+//! - [`serve`]: `usar serve`.
+//!
+//! This is the only place that reads and writes files for `usar-core`.
+
+pub mod bench;
+pub mod generate;
+pub mod graph;
+pub mod import;
+pub mod maps;
+pub mod picture;
+pub mod replay;
+pub mod serve;
