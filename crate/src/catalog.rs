@@ -4,7 +4,7 @@
 //! the browser build self-contained. Tools that load maps from elsewhere use
 //! [`Catalog::from_texts`] with the file contents.
 
-use crate::map::{Building, MapError, Mission};
+use crate::map::{Building, MapError, MapStats, Mission};
 use crate::region::{Region, parse_regions};
 
 /// Mission ids in the order they are listed everywhere.
@@ -123,6 +123,15 @@ impl Catalog {
                     .collect::<Vec<_>>()
                     .join(", "),
             })
+    }
+
+    /// The statistics of every mission on the whole building, in catalog
+    /// order ([`MISSION_IDS`] for the built-in maps).
+    pub fn map_stats(&self) -> Vec<MapStats> {
+        self.missions
+            .iter()
+            .map(|m| MapStats::of(&self.building, m))
+            .collect()
     }
 
     /// `mission` cropped to `region`.

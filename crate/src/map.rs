@@ -19,6 +19,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
 
+mod stats;
+pub use stats::{MapStats, VictimCounts};
+
 pub const BUILDING_FORMAT: &str = "usar-building/1";
 pub const MISSION_FORMAT: &str = "usar-mission/1";
 

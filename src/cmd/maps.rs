@@ -1,11 +1,13 @@
 //! `usar maps …`: import the ASIST data ([`super::import`]), print the
-//! statistics of each mission, draw a mission as a PNG ([`super::picture`]).
+//! statistics of each mission (computed by `usar_core::map::MapStats`, only
+//! formatted here), draw a mission as a PNG ([`super::picture`]).
 
 use super::{import, picture};
 use anyhow::{Context, Result};
 use clap::Subcommand;
 use std::path::PathBuf;
-use usar_core::catalog::{Catalog, MISSION_IDS};
+use usar_core::catalog::Catalog;
+use usar_core::map::MapStats;
 
 #[derive(Subcommand, Debug)]
 pub enum MapsCommand {
@@ -16,7 +18,8 @@ pub enum MapsCommand {
         #[arg(long, default_value = "maps")]
         out: PathBuf,
     },
-    /// Counts per mission (victims, rubble, plates, zones).
+    /// Counts per mission (victims, rubble, plates, zones): a Markdown table,
+    /// or with --json one JSON array.
     Stats {
         #[arg(long)]
         json: bool,
@@ -48,13 +51,11 @@ pub fn run(cmd: MapsCommand) -> Result<()> {
             println!("wrote {}", out.display());
         }
         MapsCommand::Stats { json } => {
-            let stats = maps_stats(&Catalog::builtin());
+            let stats = Catalog::shared().map_stats();
             if json {
                 println!("{}", serde_json::to_string(&stats)?);
             } else {
-                for s in stats {
-                    println!("{s}");
-                }
+                print!("{}", stats_table(&stats));
             }
         }
         MapsCommand::Render {
@@ -71,55 +72,39 @@ pub fn run(cmd: MapsCommand) -> Result<()> {
     Ok(())
 }
 
-/// One line of `usar maps stats`; the JSON keys come out in field order.
-#[derive(serde::Serialize, Debug)]
-struct MissionStats {
-    mission: &'static str,
-    width: usize,
-    height: usize,
-    rooms: usize,
-    victims: VictimCounts,
-    rubble_blocks: u32,
-    threat_plates: usize,
-    signal_plates: usize,
-    evacuation_zones: usize,
-}
-
-#[derive(serde::Serialize, Debug)]
-struct VictimCounts {
-    #[serde(rename = "A")]
-    a: usize,
-    #[serde(rename = "B")]
-    b: usize,
-    #[serde(rename = "C")]
-    c: usize,
-}
-
-/// Without `--json`, each mission's line is its JSON object.
-impl std::fmt::Display for MissionStats {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&serde_json::to_string(self).map_err(|_| std::fmt::Error)?)
+/// The table of `usar maps stats` (the one in `maps/README.md`).
+fn stats_table(stats: &[MapStats]) -> String {
+    let mut out = String::from(
+        "| mission | width | height | rooms | victims A | B | C | rubble_blocks | threat_plates | signal_plates | evacuation_zones |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in stats {
+        out += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            s.mission,
+            s.width,
+            s.height,
+            s.rooms,
+            s.victims.a,
+            s.victims.b,
+            s.victims.c,
+            s.rubble_blocks,
+            s.threat_plates,
+            s.signal_plates,
+            s.evacuation_zones
+        );
     }
+    out
 }
 
-fn maps_stats(catalog: &Catalog) -> Vec<MissionStats> {
-    MISSION_IDS
-        .iter()
-        .map(|&id| {
-            let m = catalog.mission(id).expect("builtin mission");
-            let b = &catalog.building;
-            let [a, bb, c] = m.victim_counts();
-            MissionStats {
-                mission: id,
-                width: b.width,
-                height: b.height,
-                rooms: b.rooms(),
-                victims: VictimCounts { a, b: bb, c },
-                rubble_blocks: m.rubble_blocks(),
-                threat_plates: m.threat_plates.len(),
-                signal_plates: m.signal_plates.len(),
-                evacuation_zones: b.zones.len(),
-            }
-        })
-        .collect()
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_is_the_one_in_the_maps_readme() {
+        let table = stats_table(&Catalog::shared().map_stats());
+        let readme = include_str!("../../maps/README.md");
+        assert!(readme.contains(&table), "maps/README.md lacks:\n{table}");
+    }
 }
