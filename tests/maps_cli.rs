@@ -2,7 +2,8 @@
 //!
 //! The source-data checks read `../shared/maps-source` (relative to the
 //! repository root); when that folder is absent they print a note and skip
-//! only that part.
+//! only that part, except when the `CI` environment variable is set: then
+//! they fail, naming the folder.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,17 +24,33 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Whether the tests run under CI: the `CI` environment variable is set (and
+/// is not empty, `0` or `false`).
+fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
+}
+
+/// The ASIST source folder. When it is absent, the checks that need it are
+/// skipped with a printed note, except under CI, where they fail: CI must
+/// check the committed maps against their source.
 fn source_dir() -> Option<PathBuf> {
     let dir = root().join("../shared/maps-source");
     if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!(
-            "note: {} is absent; skipping the checks against the ASIST source files",
-            dir.display()
-        );
-        None
+        return Some(dir);
     }
+    assert!(
+        !under_ci(),
+        "{} is missing, and CI is set: under CI the maps must be checked against the ASIST \
+         Study 3 source files. Put that data (see maps/README.md) in ../shared/maps-source \
+         beside the repository, or unset CI to skip these checks locally.",
+        dir.display()
+    );
+    println!(
+        "note: {} is absent; skipping the checks against the ASIST source files \
+         (with the CI variable set this fails instead)",
+        dir.display()
+    );
+    None
 }
 
 fn usar(args: &[&str]) -> Output {
