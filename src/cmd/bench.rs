@@ -248,7 +248,7 @@ fn graph_cli(args: &BenchGraphArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
-            "graph {} ({} nodes): {:.0} joint steps/s with obs and masks, {:.0} without, {:.0} in a VecEnv of 64",
+            "graph {} ({} nodes): {:.0} joint steps/s with obs and masks, {:.0} without, {:.0} in total in a VecEnv of 64",
             r.region, r.nodes, r.steps_per_sec, r.steps_per_sec_no_obs, r.steps_per_sec_vec64
         );
     }
