@@ -1,5 +1,6 @@
 //! `usar bench …`: throughput of the simulators on one core (`grid`,
-//! `graph`).
+//! `graph`), and the browser client's budgets (`web`, measured in headless
+//! Chromium by `scripts/bench-web.sh`).
 //!
 //! `usar bench grid`: full mission map, three agents, uniformly random basic actions (drawn up
 //! front so the generator's cost is not measured), no planning stage, episodes
@@ -13,6 +14,8 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use rand::RngExt;
 use serde::Serialize;
+use std::path::PathBuf;
+use std::process::Command;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use usar_core::catalog::Catalog;
@@ -27,12 +30,16 @@ pub enum BenchCommand {
     Graph(BenchGraphArgs),
     /// Grid simulator: joint steps per second with and without observations.
     Grid(BenchGridArgs),
+    /// Browser client in headless Chromium: gzipped first load, first frame,
+    /// median CPU time per frame in each page mode (runs scripts/bench-web.sh).
+    Web(BenchWebArgs),
 }
 
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Graph(args) => graph_cli(&args),
         BenchCommand::Grid(args) => grid_cli(&args),
+        BenchCommand::Web(args) => web(&args),
     }
 }
 
@@ -252,5 +259,58 @@ fn graph_cli(args: &BenchGraphArgs) -> Result<()> {
             r.region, r.nodes, r.steps_per_sec, r.steps_per_sec_no_obs, r.steps_per_sec_vec64
         );
     }
+    Ok(())
+}
+
+/// `usar bench web` arguments (those of `scripts/bench-web.sh`).
+#[derive(Args, Debug)]
+pub struct BenchWebArgs {
+    /// Exactly one JSON line: {"bundle_gz_bytes", "first_frame_ms", "frame_ms": {"solo", "watch", "graph"}}.
+    #[arg(long)]
+    pub json: bool,
+    /// Measure each page mode for at least this many seconds.
+    #[arg(long, default_value_t = 5.0)]
+    pub seconds: f64,
+    /// ... and for at least this many windows of 30 frames (the median is
+    /// taken over the windows' mean CPU time per frame).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+    pub windows: u32,
+    /// Use the page already built in static/pkg (skip scripts/build-web.sh).
+    #[arg(long)]
+    pub no_build: bool,
+    /// The repository root (holds scripts/bench-web.sh and index.html).
+    #[arg(long, default_value = ".")]
+    pub dir: PathBuf,
+}
+
+/// `usar bench web`: runs `scripts/bench-web.sh`, which serves the page with
+/// this binary (`USAR_BIN`) and prints the figures itself.
+fn web(args: &BenchWebArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.seconds > 0.0,
+        "--seconds must be positive, got {}",
+        args.seconds
+    );
+    let script = args.dir.join("scripts/bench-web.sh");
+    anyhow::ensure!(
+        script.is_file(),
+        "{} not found: run from the repository root or pass --dir",
+        script.display()
+    );
+    let exe = std::env::current_exe().context("locating the usar binary")?;
+    let mut cmd = Command::new("bash");
+    cmd.arg(&script).env("USAR_BIN", exe);
+    if args.json {
+        cmd.arg("--json");
+    }
+    if args.no_build {
+        cmd.arg("--no-build");
+    }
+    cmd.args(["--seconds", &args.seconds.to_string()]);
+    cmd.args(["--windows", &args.windows.to_string()]);
+    let status = cmd
+        .status()
+        .with_context(|| format!("running {}", script.display()))?;
+    anyhow::ensure!(status.success(), "{} failed ({status})", script.display());
     Ok(())
 }

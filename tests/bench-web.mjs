@@ -1,0 +1,234 @@
+// The browser client's budgets, measured in Debian's headless Chromium
+// (WebGL2 on SwiftShader) through playwright-core. Run by
+// scripts/bench-web.sh (and `usar bench web`), which builds the page first:
+//
+//   node tests/bench-web.mjs --bin PATH/TO/usar [--json] [--seconds S] [--windows N]
+//
+// It serves the repository with `usar serve` on a free port and measures:
+// - bundle_gz_bytes: the first load of the page, every file the page fetches
+//   before its first frame (index.html, static/style.css, the JS glue and the
+//   wasm of static/pkg), each gzipped at level 9, summed;
+// - first_frame_ms: `#perf[data-first-frame-ms]`, the page's clock
+//   (performance.now(), zero at navigation start) at the end of its first
+//   drawn frame, on a cold load (fresh browser profile);
+// - frame_ms: per page mode at 1× speed, the median over 30-frame windows of
+//   the page's own CPU time per frame. The page publishes the running mean
+//   `#perf[data-frame-ms-avg]` with the count `data-frames` every 30 frames;
+//   the mean of each window comes from two consecutive publications. Windows
+//   start after the page's own warm-up of 30 frames (shader compilation,
+//   first uploads) and are collected for at least S seconds (default 5) and
+//   at least N windows (default 3). Headless Chromium rasterizes WebGL2 on the
+//   CPU (SwiftShader), so the frame rate is low (a few to 15 frames/s) while
+//   the page's own CPU time per frame is small; the table prints both.
+//
+// With --json it prints exactly one JSON line
+//   {"bundle_gz_bytes": N, "first_frame_ms": X, "frame_ms": {"solo": X, "watch": X, "graph": X}}
+// and otherwise a table with the budgets. Progress goes to stderr;
+// BENCH_WEB_DEBUG=1 also logs the raw #perf samples there.
+import { spawn } from 'node:child_process';
+import { mkdtempSync, rmSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join, dirname } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { gzipSync } from 'node:zlib';
+import { chromium } from 'playwright-core';
+
+const root = join(dirname(fileURLToPath(import.meta.url)), '..');
+
+/** Page modes and their URLs, at 1× speed. */
+const MODES = {
+  solo: 'index.html?mode=solo&mission=saturn-a&role=medic&seed=1',
+  watch: 'index.html?mode=watch&mission=saturn-a&seed=1',
+  graph: 'index.html?mode=graph&region=right&seed=1',
+};
+/** The budgets (README, "Performance"). */
+const LIMITS = { bundle_gz_bytes: 3_000_000, first_frame_ms: 2000, frame_ms: 4 };
+const WARM_UP_FRAMES = 30;
+
+function parseArgs(argv) {
+  const o = { json: false, seconds: 5, windows: 3, bin: process.env.USAR_BIN };
+  for (let i = 0; i < argv.length; i++) {
+    const a = argv[i];
+    if (a === '--json') o.json = true;
+    else if (a === '--seconds') o.seconds = Number(argv[++i]);
+    else if (a === '--windows') o.windows = Number(argv[++i]);
+    else if (a === '--bin') o.bin = argv[++i];
+    else throw new Error(`unknown argument ${a} (expected --json, --seconds S, --windows N, --bin PATH)`);
+  }
+  if (!(o.seconds > 0)) throw new Error('--seconds must be a positive number');
+  if (!(Number.isInteger(o.windows) && o.windows >= 1)) throw new Error('--windows must be a whole number >= 1');
+  if (!o.bin) throw new Error('--bin PATH (or USAR_BIN) must name the usar binary');
+  return o;
+}
+
+const log = (...a) => console.error('bench-web:', ...a);
+
+/** `usar serve --port 0` on the repository; resolves to [process, base URL]. */
+function serve(bin) {
+  const server = spawn(bin, ['serve', '--port', '0', '--dir', root], { stdio: ['ignore', 'pipe', 'inherit'] });
+  return new Promise((resolve, reject) => {
+    let out = '';
+    server.stdout.on('data', (d) => {
+      out += d;
+      const m = out.match(/http:\/\/127\.0\.0\.1:\d+\//);
+      if (m) resolve([server, m[0]]);
+    });
+    server.on('error', reject);
+    server.on('exit', (c) => reject(new Error(`usar serve exited with ${c}`)));
+    setTimeout(() => reject(new Error('usar serve did not print its URL')), 20000);
+  });
+}
+
+/** Throws when the page reported an error on `#status`. */
+async function checkStatus(page, url) {
+  const error = await page.evaluate(() => document.querySelector('#status')?.dataset.error);
+  if (error) throw new Error(`${url}: the page failed: ${error}`);
+}
+
+async function waitFirstFrame(page, url) {
+  try {
+    await page.waitForFunction(
+      () => document.querySelector('#perf')?.dataset.firstFrameMs || document.querySelector('#status')?.dataset.error,
+      null, { timeout: 60000 });
+  } catch (e) {
+    throw new Error(`${url}: no first frame within 60 s (${e.message})`);
+  }
+  await checkStatus(page, url);
+  return Number(await page.locator('#perf').getAttribute('data-first-frame-ms'));
+}
+
+/** Cold first load: the gzipped size of what the page fetched, and its first frame. */
+async function firstLoad(browser, base) {
+  const page = await browser.newPage();
+  const bodies = [];
+  page.on('response', (r) => {
+    if (r.url().startsWith(base) && r.ok()) bodies.push(r.body().then((b) => [new URL(r.url()).pathname, b]));
+  });
+  const url = base + MODES.solo;
+  await page.goto(url);
+  const firstFrameMs = await waitFirstFrame(page, url);
+  const files = (await Promise.all(bodies)).map(([path, body]) => ({
+    path: path === '/' ? '/index.html' : path,
+    bytes: body.length,
+    gz_bytes: gzipSync(body, { level: 9 }).length,
+  }));
+  const backend = (await page.locator('#backend').textContent())?.trim();
+  await page.close();
+  for (const want of ['/index.html', '/static/style.css', '.js', '.wasm']) {
+    if (!files.some((f) => f.path.endsWith(want))) {
+      throw new Error(`the first load fetched no ${want} (got ${files.map((f) => f.path).join(', ')})`);
+    }
+  }
+  return { files, firstFrameMs, backend };
+}
+
+/** Median CPU time per frame of one page mode (see the header). */
+async function frameTime(browser, base, mode, { seconds, windows: minWindows }) {
+  const page = await browser.newPage();
+  // Every publication of #perf, as (frames, running mean); the page sets all
+  // #perf attributes of a frame in one go, before the observer runs.
+  await page.addInitScript(() => {
+    window.__perfSamples = [];
+    document.addEventListener('DOMContentLoaded', () => {
+      const el = document.querySelector('#perf');
+      if (!el) return;
+      new MutationObserver(() => {
+        const n = Number(el.dataset.frames);
+        const avg = Number(el.dataset.frameMsAvg);
+        const s = window.__perfSamples;
+        if (n > 0 && Number.isFinite(avg) && (s.length === 0 || s[s.length - 1][0] !== n)) s.push([n, avg, performance.now()]);
+      }).observe(el, { attributes: true });
+    });
+  });
+  const url = base + MODES[mode];
+  await page.goto(url);
+  await waitFirstFrame(page, url);
+  await page.waitForFunction((w) => Number(document.querySelector('#perf').dataset.frames) >= w,
+    WARM_UP_FRAMES, { timeout: 60000 });
+  const skip = await page.evaluate(() => window.__perfSamples.length);
+  if (skip < 1) throw new Error(`${url}: #perf published no data-frames / data-frame-ms-avg`);
+  const windows = () => page.evaluate((from) => window.__perfSamples.length - from - 1, skip - 1);
+  const t0 = Date.now();
+  const limit = seconds + 60 * minWindows;
+  while (Date.now() - t0 < seconds * 1000 || (await windows()) < minWindows) {
+    if (Date.now() - t0 > limit * 1000) throw new Error(`${url}: fewer than ${minWindows} frame windows in ${limit} s`);
+    await page.waitForTimeout(100);
+  }
+  await checkStatus(page, url);
+  const samples = (await page.evaluate(() => window.__perfSamples)).slice(skip - 1);
+  await page.close();
+  const means = [];
+  for (let i = 1; i < samples.length; i++) {
+    const [n0, a0] = samples[i - 1];
+    const [n1, a1] = samples[i];
+    means.push((a1 * n1 - a0 * n0) / (n1 - n0));
+  }
+  means.sort((a, b) => a - b);
+  const mid = means.length >> 1;
+  const median = means.length % 2 ? means[mid] : (means[mid - 1] + means[mid]) / 2;
+  const last = samples[samples.length - 1];
+  const fps = ((last[0] - samples[0][0]) * 1000) / (last[2] - samples[0][2]);
+  if (process.env.BENCH_WEB_DEBUG) log(mode, JSON.stringify({ skip, samples, means }));
+  return { median, windows: means.length, fps };
+}
+
+const kb = (n) => `${(n / 1000).toLocaleString('en-US', { maximumFractionDigits: 1 })} KB`;
+const round3 = (x) => Math.round(x * 1000) / 1000;
+
+async function main() {
+  const opts = parseArgs(process.argv.slice(2));
+  const [server, base] = await serve(opts.bin);
+  const profile = mkdtempSync(join(tmpdir(), 'usar-bench-web-'));
+  let browser;
+  try {
+    // The flags of the end-to-end tests (tests/e2e/harness.mjs).
+    browser = await chromium.launchPersistentContext(profile, {
+      executablePath: '/usr/bin/chromium',
+      headless: true,
+      viewport: { width: 1200, height: 700 },
+      args: [
+        '--headless', '--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage',
+        '--disable-background-networking', '--disable-component-update', '--disable-sync',
+        '--no-first-run', '--enable-unsafe-swiftshader', '--use-angle=swiftshader',
+      ],
+    });
+    log(`first load of ${base}${MODES.solo}`);
+    const first = await firstLoad(browser, base);
+    const frames = {};
+    for (const mode of Object.keys(MODES)) {
+      log(`frame time, ${mode} mode, at least ${opts.seconds} s`);
+      frames[mode] = await frameTime(browser, base, mode, opts);
+    }
+    const result = {
+      bundle_gz_bytes: first.files.reduce((s, f) => s + f.gz_bytes, 0),
+      first_frame_ms: first.firstFrameMs,
+      frame_ms: Object.fromEntries(Object.entries(frames).map(([m, f]) => [m, round3(f.median)])),
+    };
+    if (opts.json) {
+      console.log(JSON.stringify(result));
+    } else {
+      const files = first.files.map((f) => `${f.path.split('/').pop()} ${kb(f.gz_bytes)}`).join(' + ');
+      const ms = Object.values(result.frame_ms).map((x) => x.toFixed(1)).join(' / ');
+      const windows = Object.entries(frames)
+        .map(([m, f]) => `${m} ${f.windows} × 30 frames at ${f.fps.toFixed(0)} frames/s`).join(', ');
+      console.log(`Browser budgets, headless Chromium (${first.backend}), ${base}`);
+      console.log('');
+      console.log('| budget | measured | limit |');
+      console.log('|---|---|---|');
+      console.log(`| first load, gzipped (${files}) | ${kb(result.bundle_gz_bytes)} | ${kb(LIMITS.bundle_gz_bytes)} |`);
+      console.log(`| first drawn frame after navigation start (cold load) | ${result.first_frame_ms} ms | ${LIMITS.first_frame_ms} ms |`);
+      console.log(`| CPU per frame at 1×, median (solo / watch / graph) | ${ms} ms | ${LIMITS.frame_ms} ms |`);
+      console.log('');
+      console.log(`Medians over ${windows}.`);
+    }
+  } finally {
+    await browser?.close();
+    server.kill();
+    rmSync(profile, { recursive: true, force: true });
+  }
+}
+
+main().catch((e) => {
+  console.error(`bench-web: error: ${e.message}`);
+  process.exit(1);
+});
