@@ -145,8 +145,9 @@ fn a_missing_file_fails_naming_the_path() {
 /// lines against the schema is described in the docs.)
 #[test]
 fn the_schema_and_the_docs_match_the_code() {
-    use usar_core::grid::{MarkerKind, Role};
+    use usar_core::grid::MarkerKind;
     use usar_core::log::{EventDetail, Topic};
+    use usar_core::role::Role;
     let root = env!("CARGO_MANIFEST_DIR");
     let read = |p: &str| std::fs::read_to_string(format!("{root}/{p}")).unwrap();
     let schema: serde_json::Value =

@@ -18,7 +18,7 @@
 //! and [`ServerMsg::decode`] refuse messages over [`MAX_MESSAGE_BYTES`] and
 //! name the field that is wrong.
 
-use crate::grid::event::AgentInput;
+use crate::grid::AgentInput;
 use crate::log::{StopReason, VictimCounts};
 use crate::role::Role;
 use crate::trial::PlayerFrame;
@@ -238,7 +238,7 @@ pub fn peek_protocol(text: &str) -> Option<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::event::{Action, MarkerCommand, MarkerKind};
+    use crate::grid::{Action, MarkerCommand, MarkerKind};
     use crate::grid::{GridConfig, N_AGENTS};
     use crate::trial::{Seat, Trial, TrialConfig};
 

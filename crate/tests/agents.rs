@@ -3,8 +3,8 @@
 //! decisions that depend on observations only.
 
 use usar_core::agents::{AgentParams, Team};
+use usar_core::grid::Dir;
 use usar_core::grid::ascii;
-use usar_core::grid::geom::Dir;
 use usar_core::grid::{
     AgentInput, EventKind, Features, GridConfig, GridSim, N_AGENTS, Refusal, VictimState,
 };

@@ -102,10 +102,9 @@ mod native {
     use rand::{Rng, RngExt};
     use usar_core::catalog::MISSION_IDS;
     use usar_core::graph::policy::{self, GreedyPolicy, Knowledge, RandomPolicy};
-    use usar_core::graph::{
-        Action, EventKind, NodeIdx, Randomize, Role, RubbleCount, StepError, VecEnv,
-    };
+    use usar_core::graph::{Action, EventKind, NodeIdx, Randomize, RubbleCount, StepError, VecEnv};
     use usar_core::map::VictimType;
+    use usar_core::role::Role;
     use usar_core::seed;
 
     /// Victims by type: in nodes (unstabilized + stabilized) + carried + evacuated.

@@ -400,7 +400,7 @@ fn the_recorder_refuses_misuse() {
 
 // ----- every event kind, in a scripted (not replayable) trial -----
 
-use usar_core::grid::geom::Dir;
+use usar_core::grid::Dir;
 use usar_core::map::{CellIdx, VictimType};
 
 /// Puts agent `i` next to `target`, facing it, on a plain free cell.

@@ -2,8 +2,9 @@
 //! as small glyphs and the agents on their nodes. Pure Rust (tested natively).
 
 use crate::scene::{Instance, role_colour, victim_colour};
-use usar_core::graph::{GraphEnv, GraphMap, NodeKind, Role};
+use usar_core::graph::{GraphEnv, GraphMap, NodeKind};
 use usar_core::map::{Building, Cell, CellIdx};
+use usar_core::role::Role;
 
 /// Role colour code (as in [`role_colour`]) of a graph role.
 pub fn role_code(r: Role) -> u8 {

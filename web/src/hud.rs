@@ -86,7 +86,7 @@ impl Hud {
 }
 
 /// A carried victim's description from its victim code
-/// (`usar_core::grid::obs::victim_code`), or "nothing".
+/// (`usar_core::grid::victim_code`), or "nothing".
 pub fn carried_text(code: Option<u8>) -> &'static str {
     match code {
         None => "nothing",

@@ -9,8 +9,9 @@
 //! fed frames by a server draws with the same code. Only the spectator's map
 //! ([`watch_map`]) and the event ticker read the whole `GridSim`.
 
-use usar_core::grid::obs::{self, AGENT, CARRIED, CHANNELS, MARKER, OBJECT, STATE, object};
-use usar_core::grid::sim::HZ;
+use usar_core::grid::HZ;
+use usar_core::grid::encode_cell;
+use usar_core::grid::layout::{AGENT, CARRIED, CHANNELS, MARKER, OBJECT, STATE, object};
 use usar_core::grid::{GridSim, N_AGENTS, Phase};
 use usar_core::map::{Building, Cell, CellIdx};
 use usar_core::role::Role;
@@ -73,7 +74,7 @@ pub fn marker_colour(roles: &[Role; N_AGENTS], code: u8) -> [f32; 3] {
     }
 }
 
-/// Colour of a victim code (see [`usar_core::grid::obs::victim_code`]).
+/// Colour of a victim code (see [`usar_core::grid::victim_code`]).
 pub fn victim_colour(code: u8) -> [f32; 3] {
     match code {
         1 => [0.98, 0.85, 0.15],         // A abrasion
@@ -384,7 +385,7 @@ pub fn watch_map(sim: &GridSim, views: &[&[CellIdx]], out: &mut Vec<Instance>) {
     for (k, &seen) in seen_by.iter().enumerate() {
         let c = k as CellIdx;
         let (x, z) = cell_xz(w, c);
-        let e = obs::encode_cell(sim, c, None);
+        let e = encode_cell(sim, c, None);
         let col = match e[OBJECT] {
             object::WALL => WALL,
             object::TALL_FURNITURE => TALL_FURNITURE,

@@ -2,10 +2,11 @@
 
 use super::comms::{Message, MsgKind, RoomStatus};
 use super::plan_map::PlanMap;
-use super::view::{AgentView, OwnEvent};
-use crate::grid::event::{MarkerKind, SignalResult};
-use crate::grid::obs::{AGENT, CARRIED, OBJECT, STATE, object};
-use crate::grid::sim::N_AGENTS;
+use super::view::AgentView;
+use crate::grid::N_AGENTS;
+use crate::grid::OwnEvent;
+use crate::grid::layout::{AGENT, CARRIED, OBJECT, STATE, object};
+use crate::grid::{MarkerKind, SignalResult};
 use crate::map::{AreaIdx, CellIdx, VictimType};
 use crate::role::Role;
 use std::collections::BTreeMap;

@@ -198,12 +198,14 @@ impl Outbox<'_> {
 }
 
 impl Board {
-    /// Messages delivered this step.
+    /// Messages delivered this step (for tests).
+    #[cfg(test)]
     pub fn delivered(&self) -> &[Message] {
         &self.delivered
     }
 
-    /// Open requests, most urgent first (then oldest first).
+    /// Open requests, most urgent first (then oldest first; for tests).
+    #[cfg(test)]
     pub fn requests(&self) -> &[Request] {
         &self.requests
     }
@@ -361,9 +363,9 @@ pub fn chat_text(m: &Message, plan: &PlanMap) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::GridConfig;
+    use crate::grid::GridSim;
     use crate::grid::ascii;
-    use crate::grid::config::GridConfig;
-    use crate::grid::sim::GridSim;
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]

@@ -3,11 +3,11 @@
 //!
 //! An agent sees only its own observation, the shared marker map, its own
 //! refusals and signal readings, its role's knowledge and the team's messages
-//! (see [`view`]); it keeps a [`belief`] per cell and per room, talks through a
-//! shared priority queue of structured requests ([`comms`]), and plans
+//! (see `view`); it keeps a `belief` per cell and per room, talks through a
+//! shared priority queue of structured requests (`comms`), and plans
 //! hierarchically: a room-level task chosen by value with softmax exploration,
-//! a mask of target cells, A* on the grid with turning costs ([`path`]), and
-//! the simulator's low-level actions ([`agent`]). Behaviour parameters are in
+//! a mask of target cells, A* on the grid with turning costs (`path`), and
+//! the simulator's low-level actions (`agent`). Behaviour parameters are in
 //! [`AgentParams`]. `docs/agents.md` describes the design and its results.
 //!
 //! ```
@@ -23,18 +23,18 @@
 //! }
 //! ```
 
-pub mod agent;
-pub mod belief;
-pub mod comms;
-pub mod params;
-pub mod path;
-pub mod plan_map;
-pub mod team;
-pub mod view;
+mod agent;
+mod belief;
+mod comms;
+mod params;
+mod path;
+mod plan_map;
+mod team;
+mod view;
 
 pub use agent::Task;
 pub use comms::{ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
 pub use params::{AgentParams, ChatHabits, MarkerHabits, Mistakes, ParamsError};
 pub use plan_map::PlanMap;
 pub use team::{RandomTeam, Team};
-pub use view::{AgentView, Observer, OwnEvent};
+pub use view::{AgentView, Observer};

@@ -6,7 +6,7 @@
 //! engineer a rubble cell adds one step per block it must clear.
 
 use super::plan_map::PlanMap;
-use crate::grid::geom::Dir;
+use crate::grid::Dir;
 use crate::map::CellIdx;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -308,9 +308,9 @@ impl Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::GridConfig;
+    use crate::grid::GridSim;
     use crate::grid::ascii;
-    use crate::grid::config::GridConfig;
-    use crate::grid::sim::GridSim;
 
     fn plan(rows: &[&str]) -> PlanMap {
         let config = GridConfig {

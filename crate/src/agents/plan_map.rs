@@ -3,10 +3,11 @@
 //! are), the rules (points, the critical-victim radius, role speeds) and the
 //! team's composition. Nothing here comes from the hidden state of a mission.
 
-use crate::grid::config::{Randomization, Role};
-use crate::grid::geom::Dir;
-use crate::grid::sim::{GridSim, HZ, N_AGENTS};
+use crate::grid::Dir;
+use crate::grid::Randomization;
+use crate::grid::{GridSim, HZ, N_AGENTS};
 use crate::map::{AreaIdx, AreaKind, CellIdx, NO_AREA, VictimType};
+use crate::role::Role;
 
 /// Static, public knowledge shared by the whole team.
 #[derive(Clone, Debug)]

@@ -9,12 +9,12 @@
 //! so they cannot read victims or rubble outside their view by construction.
 
 use super::comms::{Message, Request};
-use crate::grid::event::Phase;
-use crate::grid::geom::Dir;
-pub use crate::grid::obs::OwnEvent;
-use crate::grid::obs::{CompactObs, encode_cell, own_events};
-use crate::grid::sim::{GridSim, N_AGENTS};
-use crate::grid::visibility::Visibility;
+use crate::grid::Dir;
+use crate::grid::OwnEvent;
+use crate::grid::Phase;
+use crate::grid::Visibility;
+use crate::grid::{CompactObs, encode_cell, own_events};
+use crate::grid::{GridSim, N_AGENTS};
 use crate::map::{AreaIdx, CellIdx};
 use crate::role::Role;
 
@@ -160,8 +160,8 @@ impl Observer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::config::GridConfig;
-    use crate::grid::event::{Action, AgentInput};
+    use crate::grid::GridConfig;
+    use crate::grid::{Action, AgentInput};
     use crate::seed::rng;
     use rand::RngExt;
 

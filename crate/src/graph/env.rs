@@ -51,7 +51,7 @@ const COUNT_CAP: u8 = 4;
 /// Most agents a team may have.
 pub const MAX_AGENTS: usize = 16;
 
-pub use crate::role::Role;
+use crate::role::Role;
 
 /// What changes between episodes (start nodes are always random).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -29,8 +29,7 @@ pub use build::{
 pub use env::{
     ACT_CLEAN, ACT_EVACUATE, ACT_PICK, ACT_STABILIZE, ACT_STILL, AGENT_FEATURES, Action, EnvConfig,
     EpisodeStats, Event, EventKind, F_AGENTS, F_RUBBLE, F_STABILIZED, F_UNSTABILIZED, F_ZONES,
-    GraphEnv, NODE_FEATURES, Obs, ObsMut, ObsShapes, Randomize, Rewards, Role, StepError,
-    StepOutcome,
+    GraphEnv, NODE_FEATURES, Obs, ObsMut, ObsShapes, Randomize, Rewards, StepError, StepOutcome,
 };
 pub use vec_env::VecEnv;
 

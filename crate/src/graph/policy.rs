@@ -18,8 +18,9 @@
 
 use super::build::{GraphError, GraphMap, NodeIdx};
 use super::env::{
-    ACT_CLEAN, ACT_EVACUATE, ACT_PICK, ACT_STABILIZE, ACT_STILL, EnvConfig, GraphEnv, Obs, Role,
+    ACT_CLEAN, ACT_EVACUATE, ACT_PICK, ACT_STABILIZE, ACT_STILL, EnvConfig, GraphEnv, Obs,
 };
+use crate::role::Role;
 use crate::seed::{self, SimRng, child_seed, stream};
 use crate::stats::mean_ci95;
 use rand::{Rng, RngExt};

@@ -9,7 +9,7 @@ use super::visibility::FovParams;
 use crate::map::MapError;
 use serde::{Deserialize, Serialize};
 
-pub use crate::role::Role;
+use crate::role::Role;
 
 /// How much of the layout is shuffled at each reset (the thesis's levels).
 /// Agent start cells are random at every level.

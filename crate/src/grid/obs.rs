@@ -15,10 +15,10 @@
 //! agent's visibility; markers are visible to everyone regardless of the field
 //! of view (except during a blackout), as on the Study 3 client map.
 
-use super::config::Role;
 use super::event::{Action, EventKind, Refusal, SignalResult};
 use super::sim::{GridSim, N_AGENTS, VictimState};
 use crate::map::{AreaIdx, Cell, CellIdx};
+use crate::role::Role;
 use serde::{Deserialize, Serialize};
 
 pub const CHANNELS: usize = 6;

@@ -16,7 +16,7 @@
 //! clock advance. The order is fixed, so a step is a pure function of the
 //! state, the inputs and the generator.
 
-use super::config::{ConfigError, GridConfig, Randomization, Role};
+use super::config::{ConfigError, GridConfig, Randomization};
 use super::event::{
     Action, AgentInput, Event, EventKind, MarkerCommand, MarkerKind, Phase, Refusal, SignalResult,
 };
@@ -24,6 +24,7 @@ use super::geom::Dir;
 use super::visibility::Visibility;
 use crate::catalog::{Catalog, Scenario};
 use crate::map::{AreaKind, Building, CellIdx, Mission, MissionEvent, NO_AREA, VictimType};
+use crate::role::Role;
 use crate::seed::{EpisodeSeeds, SimRng, rng};
 use rand::RngExt;
 use rand::seq::SliceRandom;

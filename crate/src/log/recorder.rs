@@ -9,8 +9,8 @@ use super::schema::{
     StopReason, Triage, TrialStart, TrialStop, VERSION, VictimCounts, VictimEvacuated,
     VictimHandedOver, VictimMoved, elapsed_milliseconds, format_timestamp, hash_hex, mission_timer,
 };
-use crate::grid::event::{AgentInput, Event, EventKind, SignalResult};
-use crate::grid::sim::{GridSim, HZ, N_AGENTS, VictimState};
+use crate::grid::{AgentInput, Event, EventKind, SignalResult};
+use crate::grid::{GridSim, HZ, N_AGENTS, VictimState};
 use crate::map::VictimType;
 use crate::seed::EpisodeSeeds;
 

@@ -5,7 +5,7 @@ use super::schema::{
     ChatData, Data, EventData, FORMAT, InterventionData, Message, StateData, StopReason, TrialStop,
     VictimCounts, hash_hex,
 };
-use crate::grid::sim::{GridSim, HZ};
+use crate::grid::{GridSim, HZ};
 use crate::seed::EpisodeSeeds;
 use serde::Serialize;
 use std::collections::VecDeque;

@@ -3,10 +3,11 @@
 //! each struct is the key order written.
 
 use super::reader::RawMessage;
-use crate::grid::config::{GridConfig, Role};
-use crate::grid::event::{Action, AgentInput, MarkerKind, Phase, Refusal, SignalResult};
-use crate::grid::sim::{GridSim, HZ, N_AGENTS, VictimState};
+use crate::grid::GridConfig;
+use crate::grid::{Action, AgentInput, MarkerKind, Phase, Refusal, SignalResult};
+use crate::grid::{GridSim, HZ, N_AGENTS, VictimState};
 use crate::map::VictimType;
+use crate::role::Role;
 use crate::seed::EpisodeSeeds;
 use serde::{Deserialize, Serialize};
 

@@ -7,8 +7,8 @@
 //! exactly whatever an advisor (or the floating point of a model inside one)
 //! did.
 
-use crate::grid::event::Event;
-use crate::grid::sim::{GridSim, N_AGENTS};
+use crate::grid::Event;
+use crate::grid::{GridSim, N_AGENTS};
 use crate::log::{ChatData, PlayerSpec};
 
 /// What an advisor sees after a tick.

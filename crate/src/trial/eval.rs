@@ -4,8 +4,8 @@
 
 use super::{Seat, Trial, TrialConfig, TrialError};
 use crate::agents::{AgentParams, PlanMap};
-use crate::grid::config::GridConfig;
-use crate::grid::sim::{GridSim, N_AGENTS};
+use crate::grid::GridConfig;
+use crate::grid::{GridSim, N_AGENTS};
 use serde::{Deserialize, Serialize};
 
 /// Who plays an episode.
@@ -82,7 +82,7 @@ pub fn sealed_starts(sim: &GridSim) -> usize {
         seen[a.cell as usize] = true;
         let mut reaches = false;
         while let Some(c) = stack.pop() {
-            for d in crate::grid::geom::Dir::ALL {
+            for d in crate::grid::Dir::ALL {
                 let Some(n) = plan.step(c, d) else { continue };
                 reaches |= victims.contains(&n);
                 if !seen[n as usize] && plan.walk[n as usize] {

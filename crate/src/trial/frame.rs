@@ -1,8 +1,8 @@
 //! What one participant may know at one tick.
 
-use crate::grid::event::Phase;
-use crate::grid::geom::Dir;
-use crate::grid::obs::{CompactObs, OwnEvent};
+use crate::grid::Dir;
+use crate::grid::Phase;
+use crate::grid::{CompactObs, OwnEvent};
 use crate::log::{ChatData, InterventionData, VictimCounts};
 use crate::map::CellIdx;
 use crate::role::Role;

@@ -25,7 +25,7 @@ use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params};
 use std::cell::RefCell;
 use std::rc::Rc;
 use usar_core::catalog::Catalog;
-use usar_core::grid::sim::HZ;
+use usar_core::grid::HZ;
 use usar_core::grid::{AgentInput, GridConfig, N_AGENTS, Phase};
 use usar_core::map::Building;
 use usar_core::role::Role;

@@ -23,7 +23,7 @@ use crate::session::{self, Session};
 use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params};
 use std::cell::RefCell;
 use std::rc::Rc;
-use usar_core::grid::sim::HZ;
+use usar_core::grid::HZ;
 use usar_core::grid::{GridConfig, N_AGENTS, Phase};
 use usar_core::map::CellIdx;
 use usar_core::trial::{PlayerFrame, Seat, Trial, TrialConfig, TrialError};

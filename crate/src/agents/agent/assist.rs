@@ -14,7 +14,7 @@ use crate::agents::comms::{MsgId, MsgKind, Outbox, Request};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::Action;
+use crate::grid::Action;
 use crate::map::CellIdx;
 use crate::role::Role;
 
@@ -144,8 +144,8 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::event::AgentInput;
-    use crate::grid::geom::Dir;
+    use crate::grid::AgentInput;
+    use crate::grid::Dir;
 
     const WALLED: [&str; 6] = [
         "##############",

@@ -12,11 +12,11 @@ use crate::agents::params::AgentParams;
 use crate::agents::path::Planner;
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::{AgentView, Observer};
+use crate::grid::AgentInput;
+use crate::grid::Dir;
+use crate::grid::GridConfig;
 use crate::grid::ascii;
-use crate::grid::config::GridConfig;
-use crate::grid::event::AgentInput;
-use crate::grid::geom::Dir;
-use crate::grid::sim::{GridSim, N_AGENTS};
+use crate::grid::{GridSim, N_AGENTS};
 use crate::map::CellIdx;
 use crate::role::Role;
 

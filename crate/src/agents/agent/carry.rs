@@ -15,7 +15,7 @@ use crate::agents::comms::{MsgId, MsgKind, Outbox};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::{Action, MarkerCommand};
+use crate::grid::{Action, MarkerCommand};
 use crate::map::{CellIdx, NO_AREA, VictimType};
 use crate::role::Role;
 use rand::RngExt;
@@ -322,8 +322,8 @@ mod tests {
     use super::*;
     use crate::agents::AgentParams;
     use crate::agents::belief::VictimInfo;
-    use crate::grid::event::AgentInput;
-    use crate::grid::geom::Dir;
+    use crate::grid::AgentInput;
+    use crate::grid::Dir;
 
     const ROOM: [&str; 6] = [
         "############",

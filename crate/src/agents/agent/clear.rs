@@ -12,7 +12,7 @@ use crate::agents::comms::{MsgId, MsgKind, Outbox, Request};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::Action;
+use crate::grid::Action;
 use crate::map::CellIdx;
 use crate::role::Role;
 
@@ -137,8 +137,8 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::event::AgentInput;
-    use crate::grid::geom::Dir;
+    use crate::grid::AgentInput;
+    use crate::grid::Dir;
 
     /// B lies behind a rubble doorway the medic (at the top, facing south) sees.
     const DOORWAY: [&str; 7] = [

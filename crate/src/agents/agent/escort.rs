@@ -11,7 +11,7 @@ use super::{Agent, Choice, Exec, Nav, Task, ring};
 use crate::agents::path::{Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::Action;
+use crate::grid::Action;
 use crate::role::Role;
 
 impl Agent {
@@ -69,8 +69,8 @@ mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
     use crate::agents::belief::Mate;
-    use crate::grid::event::AgentInput;
-    use crate::grid::geom::Dir;
+    use crate::grid::AgentInput;
+    use crate::grid::Dir;
 
     const ROOM: [&str; 6] = [
         "##############",

@@ -10,7 +10,7 @@
 use super::Agent;
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::{MarkerCommand, MarkerKind};
+use crate::grid::{MarkerCommand, MarkerKind};
 use crate::map::{CellIdx, NO_AREA};
 use crate::role::Role;
 
@@ -90,7 +90,7 @@ mod tests {
     use super::super::bench::{Bench, MEDIC, TRANSPORTER};
     use super::*;
     use crate::agents::AgentParams;
-    use crate::grid::geom::Dir;
+    use crate::grid::Dir;
 
     const ROWS: [&str; 5] = [
         "#########",

@@ -9,8 +9,9 @@
 use super::Agent;
 use crate::agents::comms::{Message, MsgKind, Outbox, RoomStatus};
 use crate::agents::plan_map::PlanMap;
-use crate::agents::view::{AgentView, OwnEvent};
-use crate::grid::event::{Action, AgentInput, Refusal};
+use crate::agents::view::AgentView;
+use crate::grid::OwnEvent;
+use crate::grid::{Action, AgentInput, Refusal};
 use crate::map::{CellIdx, NO_AREA};
 use crate::role::Role;
 
@@ -149,9 +150,9 @@ impl Agent {
                 }
                 OwnEvent::Signal { rooms, result, .. } => {
                     let status = match result {
-                        crate::grid::event::SignalResult::NoVictim => RoomStatus::Clear,
-                        crate::grid::event::SignalResult::RegularVictim => RoomStatus::Regular,
-                        crate::grid::event::SignalResult::CriticalVictim => RoomStatus::Critical,
+                        crate::grid::SignalResult::NoVictim => RoomStatus::Clear,
+                        crate::grid::SignalResult::RegularVictim => RoomStatus::Regular,
+                        crate::grid::SignalResult::CriticalVictim => RoomStatus::Critical,
                     };
                     self.reconsider = true;
                     let p = self.params.chat.report_signal;
@@ -238,7 +239,7 @@ mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::super::carry::Carried;
     use super::*;
-    use crate::grid::geom::Dir;
+    use crate::grid::Dir;
     use crate::map::VictimType;
 
     const ROWS: [&str; 5] = [

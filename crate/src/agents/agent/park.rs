@@ -11,8 +11,8 @@ use super::{Agent, Nav};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::Action;
-use crate::grid::geom::Dir;
+use crate::grid::Action;
+use crate::grid::Dir;
 use crate::map::CellIdx;
 use crate::role::Role;
 
@@ -235,7 +235,7 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::event::AgentInput;
+    use crate::grid::AgentInput;
 
     /// Would [`Agent::park`] call `c` a good place to wait, on an empty map?
     fn good(plan: &PlanMap, c: CellIdx) -> bool {

@@ -13,8 +13,8 @@ use crate::agents::comms::{MsgId, MsgKind, Outbox, Request};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::{Action, MarkerCommand, MarkerKind};
-use crate::grid::geom::Dir;
+use crate::grid::Dir;
+use crate::grid::{Action, MarkerCommand, MarkerKind};
 use crate::map::CellIdx;
 use crate::role::Role;
 
@@ -280,7 +280,7 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::event::AgentInput;
+    use crate::grid::AgentInput;
 
     /// The medic stands in a one-cell pocket closed by rubble.
     const POCKET: [&str; 8] = [

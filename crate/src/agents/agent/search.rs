@@ -17,7 +17,7 @@ use crate::agents::params::exp_det;
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::{Action, MarkerCommand, MarkerKind};
+use crate::grid::{Action, MarkerCommand, MarkerKind};
 use crate::map::{AreaIdx, CellIdx};
 use crate::role::Role;
 
@@ -367,7 +367,7 @@ mod tests {
     use super::super::bench::{Bench, MEDIC, TRANSPORTER};
     use super::*;
     use crate::agents::AgentParams;
-    use crate::grid::geom::Dir;
+    use crate::grid::Dir;
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]

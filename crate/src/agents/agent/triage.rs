@@ -14,7 +14,7 @@ use crate::agents::comms::{MsgKind, Outbox};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::event::{Action, MarkerCommand, MarkerKind};
+use crate::grid::{Action, MarkerCommand, MarkerKind};
 use crate::map::{CellIdx, NO_AREA, VictimType};
 use crate::role::Role;
 
@@ -214,8 +214,8 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::geom::Dir;
-    use crate::grid::sim::VictimState;
+    use crate::grid::Dir;
+    use crate::grid::VictimState;
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
