@@ -1,14 +1,19 @@
 //! The faux-human agents on small text maps: the chain clean → stabilize →
 //! evacuate, critical victims that need two, a trapped teammate freed, and
-//! decisions that depend on observations only.
+//! decisions that depend on observations only (against unseen victims and
+//! rubble, the environment's random stream and a teammate's private state).
 
-use usar_core::agents::{AgentParams, Team};
-use usar_core::grid::ascii;
-use usar_core::grid::geom::Dir;
-use usar_core::grid::{
-    AgentInput, EventKind, Features, GridConfig, GridSim, N_AGENTS, Refusal, VictimState,
+use usar_core::agents::{
+    AgentParams, ChatHabits, Message, Observer, OwnEvent, PlanMap, Request, Team,
 };
-use usar_core::map::{CellIdx, VictimType};
+use usar_core::catalog::{Catalog, Scenario};
+use usar_core::grid::geom::Dir;
+use usar_core::grid::obs::CHANNELS;
+use usar_core::grid::{
+    Action, AgentInput, CompactObs, EventKind, Features, GridConfig, GridSim, N_AGENTS, Phase,
+    Refusal, VictimState, ascii,
+};
+use usar_core::map::{AreaIdx, Cell, CellIdx, VictimType};
 
 #[cfg(target_arch = "wasm32")]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
@@ -251,11 +256,157 @@ fn same_seed_same_team() {
     assert_ne!(a, run_hash(12, 300));
 }
 
+// ----- decisions depend on observations only -----
+//
+// Two worlds that differ in something the agents cannot see yet are played
+// side by side, each by its own team. For every agent, its decision at a
+// step (its input to the simulator and what it says) is made from what it
+// was given at that step and before (its pose, its observation, its own
+// events and the message board); so while all of that is identical in both
+// worlds, its decisions must be identical too. Once an agent's observation
+// differs, its decisions may differ, and teammates' observations may differ
+// later in turn: the check is per agent, up to its own first differing
+// observation. An agent that read hidden state (the simulator's victims or
+// rubble, its generator, a teammate's mind) would decide differently before
+// it observed a difference, and fail.
+
+/// Everything agent `i` is given in one step: its [`AgentView`], owned.
+///
+/// [`AgentView`]: usar_core::agents::AgentView
+#[derive(Clone, Debug, PartialEq)]
+struct Given {
+    step: u32,
+    phase: Phase,
+    blackout: bool,
+    cell: CellIdx,
+    dir: Dir,
+    carrying: bool,
+    obs: CompactObs,
+    events: Vec<OwnEvent>,
+    threat_rooms: Vec<AreaIdx>,
+    messages: Vec<Message>,
+    requests: Vec<Request>,
+}
+
+/// What agent `i` decided in one step: its input and its chat (addressees, text).
+type Decision = (AgentInput, Vec<(Vec<u8>, String)>);
+
+/// One world of a pair: a simulator, its team, and an observer that rebuilds
+/// what each agent is given.
+struct World {
+    sim: GridSim,
+    team: Team,
+    observer: Observer,
+}
+
+impl World {
+    fn new(sim: GridSim, params: [AgentParams; N_AGENTS]) -> World {
+        World {
+            team: Team::with_params(&sim, params),
+            observer: Observer::new(&sim),
+            sim,
+        }
+    }
+
+    fn plain(sim: GridSim) -> World {
+        World::new(sim, std::array::from_fn(|_| AgentParams::default()))
+    }
+
+    /// What agent `i` was given in this step (after `team.act`, which
+    /// delivered the step's messages).
+    fn given(&mut self, i: usize) -> Given {
+        let mut obs = CompactObs::default();
+        self.sim.compact_obs(i, &mut obs);
+        self.observer.observe(&self.sim, i);
+        let board = self.team.board();
+        let v = self
+            .observer
+            .view(&self.sim, i, board.delivered(), board.requests());
+        assert_eq!(v.obs, &obs, "the team's observer agrees with the simulator");
+        Given {
+            step: v.step,
+            phase: v.phase,
+            blackout: v.blackout,
+            cell: v.cell,
+            dir: v.dir,
+            carrying: v.carrying,
+            obs,
+            events: v.events.to_vec(),
+            threat_rooms: v.threat_rooms.to_vec(),
+            messages: v.messages.to_vec(),
+            requests: v.requests.to_vec(),
+        }
+    }
+
+    /// What agent `i` said in this step.
+    fn said(&self, i: usize) -> Vec<(Vec<u8>, String)> {
+        self.team
+            .chat()
+            .iter()
+            .filter(|c| c.from as usize == i)
+            .map(|c| (c.to.clone(), c.text.clone()))
+            .collect()
+    }
+}
+
+/// When, for one agent, the two worlds first differed.
+#[derive(Clone, Copy, Debug, Default)]
+struct Divergence {
+    /// The first step at which what the agent was given differed.
+    given: Option<u32>,
+    /// The first step at which its decision differed.
+    decided: Option<u32>,
+    /// The first step after whose decision the agent held another task (a
+    /// state private to the agent).
+    task: Option<u32>,
+}
+
+/// Plays both worlds to the end, step by step, and checks that every agent
+/// not in `private` decides the same in both worlds at every step up to and
+/// including the last one at which everything it was given so far is the
+/// same. `private`: agents whose own state differs between the worlds (their
+/// decisions may differ from the start).
+fn play_pair(a: &mut World, b: &mut World, private: &[usize]) -> [Divergence; N_AGENTS] {
+    let mut d = [Divergence::default(); N_AGENTS];
+    while !a.sim.done() {
+        let step = a.sim.step_count();
+        assert_eq!(step, b.sim.step_count());
+        a.observer.sync(&a.sim);
+        b.observer.sync(&b.sim);
+        let ia = a.team.act(&a.sim);
+        let ib = b.team.act(&b.sim);
+        for i in 0..N_AGENTS {
+            if d[i].given.is_none() && a.given(i) != b.given(i) {
+                d[i].given = Some(step);
+            }
+            let da: Decision = (ia[i], a.said(i));
+            let db: Decision = (ib[i], b.said(i));
+            if d[i].given.is_none() && !private.contains(&i) {
+                assert_eq!(
+                    da, db,
+                    "step {step}, agent {i}: the same observations so far, another decision"
+                );
+            }
+            if d[i].decided.is_none() && da != db {
+                d[i].decided = Some(step);
+            }
+            if d[i].task.is_none() && a.team.task(i) != b.team.task(i) {
+                d[i].task = Some(step);
+            }
+        }
+        a.sim.step(&ia);
+        b.sim.step(&ib);
+    }
+    assert!(b.sim.done());
+    d
+}
+
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn decisions_do_not_depend_on_hidden_state() {
     // Two worlds that differ only inside a sealed box nobody can see into:
-    // a victim and a rubble pile sit elsewhere. The team acts identically.
+    // a victim and a rubble pile sit elsewhere. Nobody ever observes a
+    // difference, so the team acts identically throughout.
     let world_a = [
         "####################",
         "#..................#",
@@ -284,28 +435,244 @@ fn decisions_do_not_depend_on_hidden_state() {
     place(&mut a, poses);
     place(&mut b, poses);
     assert_ne!(a.state_hash(), b.state_hash(), "the hidden parts differ");
-    let mut ta = Team::new(&a, AgentParams::default());
-    let mut tb = Team::new(&b, AgentParams::default());
-    let mut compared = 0;
-    while !a.done() {
-        let ia: [AgentInput; N_AGENTS] = ta.act(&a);
-        let ib = tb.act(&b);
-        assert_eq!(ia, ib, "step {}", a.step_count());
-        let ca: Vec<_> = ta.chat().iter().map(|c| c.text.clone()).collect();
-        let cb: Vec<_> = tb.chat().iter().map(|c| c.text.clone()).collect();
-        assert_eq!(ca, cb);
-        a.step(&ia);
-        b.step(&ib);
-        compared += 1;
+    let (mut a, mut b) = (World::plain(a), World::plain(b));
+    let d = play_pair(&mut a, &mut b, &[]);
+    for (i, d) in d.iter().enumerate() {
+        assert!(d.given.is_none() && d.decided.is_none(), "agent {i}: {d:?}");
     }
-    assert_eq!(compared, 700);
+    assert_eq!(a.sim.step_count(), 700);
     // The visible victim was handled the same way in both worlds.
-    assert_eq!(a.score(), b.score());
+    assert_eq!(a.sim.score(), b.sim.score());
     // And nobody ever saw into the box.
     for i in 0..N_AGENTS {
         for (r, c) in [(4, 4), (4, 6), (5, 4), (5, 6)] {
-            assert_eq!(ta.belief(i).seen[at(&a, r, c) as usize], 0);
+            assert_eq!(a.team.belief(i).seen[at(&a.sim, r, c) as usize], 0);
         }
+    }
+}
+
+/// The Saturn B mission on the left part of the building: rooms the team
+/// reaches at different times within the episode.
+const MISSION: &str = "saturn-b";
+const REGION: &str = "left";
+const STEPS: u32 = 1200;
+const SEED: u64 = 4;
+
+fn saturn() -> Scenario {
+    Catalog::shared().scenario(MISSION, REGION).unwrap()
+}
+
+fn saturn_sim(scenario: Scenario) -> GridSim {
+    let config = GridConfig {
+        mission: MISSION.to_string(),
+        region: REGION.to_string(),
+        planning: false,
+        mission_steps: Some(STEPS),
+        ..GridConfig::default()
+    };
+    GridSim::with_scenario(scenario, config, SEED).unwrap()
+}
+
+/// Cells of the room named `id` with nothing on them (no victim, rubble,
+/// plate or zone), in index order.
+fn empty_cells(s: &Scenario, id: &str) -> Vec<CellIdx> {
+    let b = &s.building;
+    let room = b.areas.iter().position(|a| a.id == id).unwrap();
+    let m = &s.mission;
+    (0..b.len() as CellIdx)
+        .filter(|&c| {
+            b.area_of(c) as usize == room
+                && b.cell(c) == Cell::Floor
+                && b.zone_of(c).is_none()
+                && m.rubble[c as usize] == 0
+                && !m.victims.iter().any(|v| v.cell == c)
+                && !m.threat_plates.iter().any(|p| p.cell == c)
+                && !m.signal_plates.iter().any(|p| p.cell == c)
+        })
+        .collect()
+}
+
+/// The index of the victim of type `t` in the room named `id`.
+fn victim_in(s: &Scenario, id: &str, t: VictimType) -> usize {
+    let b = &s.building;
+    s.mission
+        .victims
+        .iter()
+        .position(|v| v.victim_type == t && b.areas[b.area_of(v.cell) as usize].id == id)
+        .unwrap()
+}
+
+/// Checks the divergences of a pair whose difference is out of everyone's
+/// sight at the start: every agent observes it at some point (the test is
+/// not vacuous), none at the start, and the worlds then play differently.
+fn assert_seen_later(d: &[Divergence; N_AGENTS]) {
+    for (i, d) in d.iter().enumerate() {
+        assert!(
+            d.given.is_some_and(|g| g > 0),
+            "agent {i} observes the difference, later than at the start: {d:?}"
+        );
+    }
+    assert!(
+        d.iter().any(|d| d.decided.is_some()),
+        "the difference changes what the team does: {d:?}"
+    );
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn decisions_do_not_depend_on_victims_in_rooms_not_yet_seen() {
+    // World B moves the A victim of room C6 to another cell of the room and
+    // swaps its type with the B victim of room C3 (the briefing's counts of
+    // each type stay the same). Nobody sees into C6 or C3 at the start. An
+    // agent that read where the victims are, or their types, from the
+    // simulator would decide differently before it saw them, and fail.
+    let base = saturn();
+    let mut varied = base.clone();
+    let a = victim_in(&varied, "C6", VictimType::A);
+    let b = victim_in(&varied, "C3", VictimType::B);
+    let from = varied.building.row_col(varied.mission.victims[a].cell);
+    let to = *empty_cells(&varied, "C6")
+        .iter()
+        .max_by_key(|&&c| {
+            let (r, c) = varied.building.row_col(c);
+            r.abs_diff(from.0) + c.abs_diff(from.1)
+        })
+        .unwrap();
+    varied.mission.victims[a].cell = to;
+    varied.mission.victims[a].victim_type = VictimType::B;
+    varied.mission.victims[b].victim_type = VictimType::A;
+    assert_eq!(varied.mission.victim_counts(), base.mission.victim_counts());
+    let mut wa = World::plain(saturn_sim(base));
+    let mut wb = World::plain(saturn_sim(varied));
+    assert_eq!(wa.sim.agents(), wb.sim.agents(), "the same start");
+    let d = play_pair(&mut wa, &mut wb, &[]);
+    assert_seen_later(&d);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn decisions_do_not_depend_on_rubble_not_yet_seen() {
+    // World B has a pile of three blocks on an empty cell of room C6 and one
+    // pile fewer in room C5. An agent that planned its routes on the
+    // simulator's rubble would fail here.
+    let base = saturn();
+    let mut varied = base.clone();
+    let pile = empty_cells(&varied, "C6")[5]; // any empty cell of the room
+    varied.mission.rubble[pile as usize] = 3;
+    let b = &varied.building;
+    let gone = (0..b.len() as CellIdx)
+        .find(|&c| {
+            varied.mission.rubble[c as usize] > 0 && b.areas[b.area_of(c) as usize].id == "C5"
+        })
+        .unwrap();
+    varied.mission.rubble[gone as usize] = 0;
+    let mut wa = World::plain(saturn_sim(base));
+    let mut wb = World::plain(saturn_sim(varied));
+    assert_eq!(wa.sim.agents(), wb.sim.agents(), "the same start");
+    let d = play_pair(&mut wa, &mut wb, &[]);
+    assert_seen_later(&d);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn decisions_do_not_depend_on_the_environments_random_stream() {
+    // The same map and the same seeds in both worlds, so every agent has the
+    // same generator; only the environment's generator is five draws ahead
+    // in world B. The simulator draws from it for moves of fractional length
+    // (each of the engineer's steps forward), so the same moves may cover
+    // other distances later. An agent that drew from the environment's
+    // generator, or predicted its moves from it, would fail here.
+    let mut a = saturn_sim(saturn());
+    let mut b = saturn_sim(saturn());
+    let starts: [(CellIdx, Dir); N_AGENTS] =
+        std::array::from_fn(|i| (a.agents()[i].cell, a.agents()[i].dir));
+    // In world B the engineer walks into a wall five times (each try draws,
+    // nothing else happens); in world A it stands still.
+    let plan = PlanMap::new(&a);
+    let n = plan.len() as CellIdx;
+    let (cell, dir) = (0..n)
+        .flat_map(|c| Dir::ALL.map(|d| (c, d)))
+        .find(|&(c, d)| {
+            a.enterable(c)
+                && a.agent_at(c).is_none()
+                && plan.step(c, d).is_none_or(|f| !plan.walk[f as usize])
+        })
+        .unwrap();
+    const ENGINEER: usize = 1;
+    for s in [&mut a, &mut b] {
+        s.set_agent_pose(ENGINEER, cell, dir).unwrap();
+    }
+    let walk = AgentInput::from(Action::Forward1);
+    for _ in 0..5 {
+        a.step(&[AgentInput::default(); N_AGENTS]);
+        b.step(&[AgentInput::default(), walk, AgentInput::default()]);
+        assert!(b.events().is_empty());
+    }
+    for s in [&mut a, &mut b] {
+        s.set_poses(starts).unwrap();
+    }
+    let dense = |s: &GridSim| {
+        let mut out = vec![0; s.building().len() * CHANNELS];
+        s.encode_state(&mut out);
+        out
+    };
+    assert_eq!(dense(&a), dense(&b));
+    assert_eq!(a.agents(), b.agents());
+    assert_eq!(a.seeds(), b.seeds());
+    assert_ne!(a.state_hash(), b.state_hash(), "the generators differ");
+    let (mut wa, mut wb) = (World::plain(a), World::plain(b));
+    let d = play_pair(&mut wa, &mut wb, &[]);
+    assert_seen_later(&d);
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn decisions_do_not_depend_on_a_teammates_private_state() {
+    // The same world and seeds; in world B the transporter has other habits
+    // (it samples tasks at a higher temperature, cares less for signal
+    // plates and waits longer after a choice). The others cannot know until
+    // they see it act differently or hear it say something else: an agent
+    // that read a teammate's task, belief or parameters would fail here.
+    // (What a teammate has seen is exercised by the tests above: the first to
+    // see a difference knows what the others do not, and they are checked
+    // until they observe it too.)
+    const T: usize = 2;
+    let quiet = AgentParams {
+        // Not announcing its rooms in either world keeps its first choices private.
+        chat: ChatHabits {
+            announce_search: 0.0,
+            ..Default::default()
+        },
+        ..AgentParams::default()
+    };
+    let other = AgentParams {
+        temperature: 0.2,
+        decision_latency: 3,
+        scout_priority: 0.5,
+        ..quiet.clone()
+    };
+    let p = AgentParams::default;
+    let mut wa = World::new(saturn_sim(saturn()), [p(), p(), quiet]);
+    let mut wb = World::new(saturn_sim(saturn()), [p(), p(), other]);
+    let d = play_pair(&mut wa, &mut wb, &[T]);
+    let t = d[T];
+    assert!(
+        t.decided.is_some_and(|s| t.given.is_none_or(|g| s < g)),
+        "the transporter decides differently before it observes anything different: {t:?}"
+    );
+    // The others observe the difference only once the transporter has acted
+    // on it; and its task differed while they had observed nothing different
+    // yet (so an agent reading it would have been caught).
+    for (i, d) in d.iter().enumerate().filter(|&(i, _)| i != T) {
+        let g = d.given.unwrap_or(u32::MAX);
+        assert!(
+            g > t.decided.unwrap(),
+            "agent {i}: {d:?}, transporter {t:?}"
+        );
+        assert!(
+            t.task.is_some_and(|k| k < g),
+            "agent {i}: {d:?}, transporter {t:?}"
+        );
     }
 }
 

@@ -97,6 +97,13 @@ impl Team {
         self.agents[i].act(&self.plan, &view, &mut self.planner, &mut out)
     }
 
+    /// The team's message board: the messages every agent heard in this step
+    /// ([`Board::delivered`]) and the open requests ([`Board::requests`]), as
+    /// the agents read them (read-only; for displays and tests).
+    pub fn board(&self) -> &Board {
+        &self.board
+    }
+
     /// Chat lines the team's agents (or [`Team::post`]) sent in this step.
     pub fn chat(&self) -> &[ChatLine] {
         self.board.chat()
