@@ -198,14 +198,12 @@ impl Outbox<'_> {
 }
 
 impl Board {
-    /// Messages delivered this step (for tests).
-    #[cfg(test)]
+    /// Messages delivered this step.
     pub fn delivered(&self) -> &[Message] {
         &self.delivered
     }
 
-    /// Open requests, most urgent first (then oldest first; for tests).
-    #[cfg(test)]
+    /// Open requests, most urgent first (then oldest first).
     pub fn requests(&self) -> &[Request] {
         &self.requests
     }

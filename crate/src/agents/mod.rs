@@ -33,7 +33,7 @@ mod team;
 mod view;
 
 pub use agent::Task;
-pub use comms::{ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
+pub use comms::{Board, ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
 pub use params::{AgentParams, ChatHabits, MarkerHabits, Mistakes, ParamsError};
 pub use plan_map::PlanMap;
 pub use team::{RandomTeam, Team};
