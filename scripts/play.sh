@@ -7,4 +7,4 @@ export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$HOME/.cargo/bin:$PATH"
 bash scripts/setup.sh
 bash scripts/build-web.sh
 cargo build --release --bin usar
-exec ./target/release/usar serve --port "${PORT:-8080}"
+exec "${CARGO_TARGET_DIR:-target}/release/usar" serve --port "${PORT:-8080}"

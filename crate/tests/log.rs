@@ -2,7 +2,8 @@
 
 use rand::RngExt;
 use usar_core::grid::{
-    Action, AgentInput, GridConfig, GridSim, MarkerCommand, MarkerKind, N_AGENTS, Randomization,
+    Action, AgentInput, Dir, GridConfig, GridSim, MarkerCommand, MarkerKind, N_AGENTS,
+    Randomization,
 };
 use usar_core::log::{
     Data, EventDetail, Intervention, Message, PlayerKind, PlayerSpec, RecordError, Recorder,
@@ -400,7 +401,6 @@ fn the_recorder_refuses_misuse() {
 
 // ----- every event kind, in a scripted (not replayable) trial -----
 
-use usar_core::grid::Dir;
 use usar_core::map::{CellIdx, VictimType};
 
 /// Puts agent `i` next to `target`, facing it, on a plain free cell.

@@ -9,10 +9,8 @@
 //! fed frames by a server draws with the same code. Only the spectator's map
 //! ([`watch_map`]) and the event ticker read the whole `GridSim`.
 
-use usar_core::grid::HZ;
-use usar_core::grid::encode_cell;
 use usar_core::grid::layout::{AGENT, CARRIED, CHANNELS, MARKER, OBJECT, STATE, object};
-use usar_core::grid::{GridSim, N_AGENTS, Phase};
+use usar_core::grid::{GridSim, HZ, N_AGENTS, Phase, encode_cell};
 use usar_core::map::{Building, Cell, CellIdx};
 use usar_core::role::Role;
 use usar_core::trial::PlayerFrame;

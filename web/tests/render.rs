@@ -3,8 +3,7 @@
 
 use std::cell::Cell;
 use std::rc::Rc;
-use usar_core::grid::Dir;
-use usar_core::grid::{GridConfig, GridSim};
+use usar_core::grid::{Dir, GridConfig, GridSim};
 use usar_core::map::{Cell as MapCell, CellIdx};
 use usar_core::trial::PlayerFrame;
 use usar_web::camera;

@@ -3,10 +3,8 @@
 use super::comms::{Message, MsgKind, RoomStatus};
 use super::plan_map::PlanMap;
 use super::view::AgentView;
-use crate::grid::N_AGENTS;
-use crate::grid::OwnEvent;
 use crate::grid::layout::{AGENT, CARRIED, OBJECT, STATE, object};
-use crate::grid::{MarkerKind, SignalResult};
+use crate::grid::{MarkerKind, N_AGENTS, OwnEvent, SignalResult};
 use crate::map::{AreaIdx, CellIdx, VictimType};
 use crate::role::Role;
 use std::collections::BTreeMap;

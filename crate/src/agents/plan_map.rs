@@ -3,9 +3,7 @@
 //! are), the rules (points, the critical-victim radius, role speeds) and the
 //! team's composition. Nothing here comes from the hidden state of a mission.
 
-use crate::grid::Dir;
-use crate::grid::Randomization;
-use crate::grid::{GridSim, HZ, N_AGENTS};
+use crate::grid::{Dir, GridSim, HZ, N_AGENTS, Randomization};
 use crate::map::{AreaIdx, AreaKind, CellIdx, NO_AREA, VictimType};
 use crate::role::Role;
 

@@ -9,12 +9,9 @@
 //! so they cannot read victims or rubble outside their view by construction.
 
 use super::comms::{Message, Request};
-use crate::grid::Dir;
-use crate::grid::OwnEvent;
-use crate::grid::Phase;
-use crate::grid::Visibility;
-use crate::grid::{CompactObs, encode_cell, own_events};
-use crate::grid::{GridSim, N_AGENTS};
+use crate::grid::{
+    CompactObs, Dir, GridSim, N_AGENTS, OwnEvent, Phase, Visibility, encode_cell, own_events,
+};
 use crate::map::{AreaIdx, CellIdx};
 use crate::role::Role;
 

@@ -9,8 +9,7 @@ use super::schema::{
     StopReason, Triage, TrialStart, TrialStop, VERSION, VictimCounts, VictimEvacuated,
     VictimHandedOver, VictimMoved, elapsed_milliseconds, format_timestamp, hash_hex, mission_timer,
 };
-use crate::grid::{AgentInput, Event, EventKind, SignalResult};
-use crate::grid::{GridSim, HZ, N_AGENTS, VictimState};
+use crate::grid::{AgentInput, Event, EventKind, GridSim, HZ, N_AGENTS, SignalResult, VictimState};
 use crate::map::VictimType;
 use crate::seed::EpisodeSeeds;
 

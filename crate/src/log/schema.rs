@@ -3,9 +3,10 @@
 //! each struct is the key order written.
 
 use super::reader::RawMessage;
-use crate::grid::GridConfig;
-use crate::grid::{Action, AgentInput, MarkerKind, Phase, Refusal, SignalResult};
-use crate::grid::{GridSim, HZ, N_AGENTS, VictimState};
+use crate::grid::{
+    Action, AgentInput, GridConfig, GridSim, HZ, MarkerKind, N_AGENTS, Phase, Refusal,
+    SignalResult, VictimState,
+};
 use crate::map::VictimType;
 use crate::role::Role;
 use crate::seed::EpisodeSeeds;

@@ -7,8 +7,7 @@
 //! exactly whatever an advisor (or the floating point of a model inside one)
 //! did.
 
-use crate::grid::Event;
-use crate::grid::{GridSim, N_AGENTS};
+use crate::grid::{Event, GridSim, N_AGENTS};
 use crate::log::{ChatData, PlayerSpec};
 
 /// What an advisor sees after a tick.

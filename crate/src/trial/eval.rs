@@ -4,8 +4,7 @@
 
 use super::{Seat, Trial, TrialConfig, TrialError};
 use crate::agents::{AgentParams, PlanMap};
-use crate::grid::GridConfig;
-use crate::grid::{GridSim, N_AGENTS};
+use crate::grid::{GridConfig, GridSim, N_AGENTS};
 use serde::{Deserialize, Serialize};
 
 /// Who plays an episode.

@@ -1,8 +1,6 @@
 //! What one participant may know at one tick.
 
-use crate::grid::Dir;
-use crate::grid::Phase;
-use crate::grid::{CompactObs, OwnEvent};
+use crate::grid::{CompactObs, Dir, OwnEvent, Phase};
 use crate::log::{ChatData, InterventionData, VictimCounts};
 use crate::map::CellIdx;
 use crate::role::Role;

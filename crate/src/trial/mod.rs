@@ -33,10 +33,10 @@ pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use frame::PlayerFrame;
 
 use crate::agents::{AgentParams, MsgKind, ParamsError, RandomTeam, Team};
-use crate::grid::{AgentInput, Event};
-use crate::grid::{ConfigError, GridConfig};
-use crate::grid::{GridSim, N_AGENTS, StepOutcome};
-use crate::grid::{own_events, victim_code};
+use crate::grid::{
+    AgentInput, ConfigError, Event, GridConfig, GridSim, N_AGENTS, StepOutcome, own_events,
+    victim_code,
+};
 use crate::log::{
     ChatData, Intervention, InterventionData, Message, PlayerKind, PlayerSpec, RecordError,
     Recorder, StopReason, VictimCounts,

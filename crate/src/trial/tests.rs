@@ -1,7 +1,5 @@
 use super::*;
-use crate::grid::CompactObs;
-use crate::grid::Dir;
-use crate::grid::{Action, MarkerCommand, MarkerKind};
+use crate::grid::{Action, CompactObs, Dir, MarkerCommand, MarkerKind};
 use crate::log::{Topic, parse_log, replay};
 
 /// The synthetic clock of generated logs: 250 ms per step from a fixed start.

@@ -12,11 +12,7 @@ use crate::agents::params::AgentParams;
 use crate::agents::path::Planner;
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::{AgentView, Observer};
-use crate::grid::AgentInput;
-use crate::grid::Dir;
-use crate::grid::GridConfig;
-use crate::grid::ascii;
-use crate::grid::{GridSim, N_AGENTS};
+use crate::grid::{AgentInput, Dir, GridConfig, GridSim, N_AGENTS, ascii};
 use crate::map::CellIdx;
 use crate::role::Role;
 

@@ -10,8 +10,7 @@ use super::Agent;
 use crate::agents::comms::{Message, MsgKind, Outbox, RoomStatus};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::OwnEvent;
-use crate::grid::{Action, AgentInput, Refusal};
+use crate::grid::{Action, AgentInput, OwnEvent, Refusal};
 use crate::map::{CellIdx, NO_AREA};
 use crate::role::Role;
 

@@ -11,8 +11,7 @@ use super::{Agent, Nav};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::Action;
-use crate::grid::Dir;
+use crate::grid::{Action, Dir};
 use crate::map::CellIdx;
 use crate::role::Role;
 

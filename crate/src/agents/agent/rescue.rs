@@ -13,8 +13,7 @@ use crate::agents::comms::{MsgId, MsgKind, Outbox, Request};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::Dir;
-use crate::grid::{Action, MarkerCommand, MarkerKind};
+use crate::grid::{Action, Dir, MarkerCommand, MarkerKind};
 use crate::map::CellIdx;
 use crate::role::Role;
 
