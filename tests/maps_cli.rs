@@ -34,12 +34,15 @@ fn under_ci() -> bool {
 /// skipped with a printed note, except under CI, where they fail: CI must
 /// check the committed maps against their source.
 fn source_dir() -> Option<PathBuf> {
-    let dir = root().join("../shared/maps-source");
+    source_dir_at(root().join("../shared/maps-source"), under_ci())
+}
+
+fn source_dir_at(dir: PathBuf, ci: bool) -> Option<PathBuf> {
     if dir.is_dir() {
         return Some(dir);
     }
     assert!(
-        !under_ci(),
+        !ci,
         "{} is missing, and CI is set: under CI the maps must be checked against the ASIST \
          Study 3 source files. Put that data (see maps/README.md) in ../shared/maps-source \
          beside the repository, or unset CI to skip these checks locally.",
@@ -51,6 +54,17 @@ fn source_dir() -> Option<PathBuf> {
         dir.display()
     );
     None
+}
+
+#[test]
+fn a_missing_source_folder_skips_locally() {
+    assert_eq!(source_dir_at(root().join("no-such-folder"), false), None);
+}
+
+#[test]
+#[should_panic(expected = "is missing, and CI is set")]
+fn a_missing_source_folder_fails_under_ci() {
+    source_dir_at(root().join("no-such-folder"), true);
 }
 
 fn usar(args: &[&str]) -> Output {

@@ -51,6 +51,25 @@ pub struct Scenario {
     pub mission: Mission,
 }
 
+/// What every participant may know of a scenario: the building plan of its
+/// region and the mission's name, but not where the mission's victims and
+/// rubble are. Pages draw from this, never from a [`Scenario`].
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub mission_name: String,
+    pub building: Building,
+}
+
+impl Scenario {
+    /// The public part of the scenario.
+    pub fn into_plan(self) -> Plan {
+        Plan {
+            mission_name: self.mission.name,
+            building: self.building,
+        }
+    }
+}
+
 impl Catalog {
     /// The maps committed in `maps/` (a copy of [`Catalog::shared`]).
     pub fn builtin() -> Catalog {
@@ -146,5 +165,10 @@ impl Catalog {
             building,
             mission,
         })
+    }
+
+    /// The public part of [`Catalog::scenario`].
+    pub fn plan(&self, mission: &str, region: &str) -> Result<Plan, MapError> {
+        self.scenario(mission, region).map(Scenario::into_plan)
     }
 }

@@ -108,7 +108,7 @@ mod tests {
 
     fn plan(config: &GridConfig) -> Building {
         Catalog::shared()
-            .scenario(&config.mission, &config.region)
+            .plan(&config.mission, &config.region)
             .unwrap()
             .building
     }

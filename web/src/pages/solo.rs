@@ -284,8 +284,8 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     let others: Vec<_> = Role::ALL.into_iter().filter(|&r| r != p.role).collect();
     config.roles = [p.role, others[0], others[1]];
     // The public part of the mission: the plan and the mission's name.
-    let scenario = Catalog::shared()
-        .scenario(&config.mission, &config.region)
+    let plan = Catalog::shared()
+        .plan(&config.mission, &config.region)
         .map_err(|e| e.to_string())?;
     let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
     let roles = config.roles;
@@ -296,7 +296,7 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         .map_err(|e| e.to_string())?;
     dom::set_text(ROLE, p.role.name());
     dom::set_attr(ROLE, "data-role", p.role.name());
-    dom::set_text(MISSION, &scenario.mission.name);
+    dom::set_text(MISSION, &plan.mission_name);
     dom::set_text(
         AI_NOTE,
         "AI teammates: faux-human agents play the other two roles",
@@ -320,12 +320,12 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         })
         .collect();
     let frame = trial.frame(ME).map_err(|e| e.to_string())?;
-    let mem = Memory::new(&scenario.building, roles);
+    let mem = Memory::new(&plan.building, roles);
     let mut game = Solo {
         trial,
         frame,
         mem,
-        plan: scenario.building,
+        plan: plan.building,
         hfov,
         names,
         queued: None,
