@@ -19,8 +19,9 @@ use std::time::Instant;
 use usar_core::agents::AgentParams;
 use usar_core::grid::{GridConfig, GridSim, N_AGENTS, Randomization};
 use usar_core::log::{MS_PER_STEP, Message};
+use usar_core::role::Role;
 use usar_core::stats::mean_ci95;
-use usar_core::trial::{LogSpec, Players, Trial, TrialConfig, play, sealed_starts};
+use usar_core::trial::{LogSpec, Players, Seat, Trial, TrialConfig, play, sealed_starts};
 
 /// Start of the synthetic clock: 2024-01-01T00:00:00Z.
 pub const START_UNIX_MS: i64 = 1_704_067_200_000;
@@ -60,6 +61,30 @@ pub struct GenerateArgs {
     /// With --eval: one JSON object per row instead of a Markdown table.
     #[arg(long)]
     pub json: bool,
+    /// With --eval: a person who never acts holds this role's seat (medic,
+    /// engineer or transporter), so the planning agents' column shows what
+    /// two AI teammates achieve next to an idle human.
+    #[arg(long, value_parser = parse_role)]
+    pub idle: Option<Role>,
+}
+
+fn parse_role(name: &str) -> Result<Role, String> {
+    Role::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = Role::ALL.iter().map(|r| r.name()).collect();
+        format!("unknown role `{name}` (one of: {})", names.join(", "))
+    })
+}
+
+/// The seats of an evaluation episode: `players` everywhere, except that an
+/// idle person holds `idle`'s seat, if given and present in the team.
+fn eval_seats(players: Players, config: &GridConfig, idle: Option<Role>) -> [Seat; N_AGENTS] {
+    let mut seats = players.seats();
+    if let Some(role) = idle
+        && let Some(i) = config.roles.iter().position(|&r| r == role)
+    {
+        seats[i] = Seat::human(format!("idle-{}", role.name()));
+    }
+    seats
 }
 
 /// The summary line of a generation run.
@@ -302,8 +327,11 @@ fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
         for players in [Players::Planners, Players::Random] {
             let runs = parallel(n, args.jobs, |k| {
                 let seed = args.seed.wrapping_add(k as u64);
-                let config =
-                    TrialConfig::new(config.clone(), seed, players.seats()).with_params(params);
+                let seats = match players {
+                    Players::Planners => eval_seats(players, config, args.idle),
+                    Players::Random => players.seats(),
+                };
+                let config = TrialConfig::new(config.clone(), seed, seats).with_params(params);
                 let mut trial = Trial::new(config)?;
                 let sealed = sealed_starts(trial.sim());
                 Ok((f64::from(play(&mut trial).score), sealed))
@@ -354,8 +382,15 @@ fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
                 r.playable_m1_ci95
             );
         }
+        let idle = match args.idle {
+            Some(r) => format!(
+                ", an idle person as the {} next to the planning agents",
+                r.name()
+            ),
+            None => String::new(),
+        };
         println!(
-            "\n{} episodes per setting and team, seeds {}..{}, {:.0} s",
+            "\n{} episodes per setting and team, seeds {}..{}{idle}, {:.0} s",
             n,
             args.seed,
             args.seed + n as u64 - 1,
@@ -400,6 +435,43 @@ mod tests {
         assert_eq!(out, (0..10).map(|k| k * 2).collect::<Vec<_>>());
         let err = parallel(5, 2, |k| if k == 3 { bail!("boom") } else { Ok(k) });
         assert!(err.is_err());
+    }
+
+    #[test]
+    fn an_idle_person_holds_the_named_role_and_never_moves() {
+        let config = GridConfig {
+            region: "top-left".to_string(),
+            planning: false,
+            mission_steps: Some(60),
+            ..GridConfig::default()
+        };
+        let seats = eval_seats(Players::Planners, &config, Some(Role::Engineer));
+        let i = config
+            .roles
+            .iter()
+            .position(|&r| r == Role::Engineer)
+            .unwrap();
+        assert_eq!(seats[i], Seat::human("idle-engineer"));
+        assert_eq!(seats.iter().filter(|s| s.is_human()).count(), 1);
+        let mut trial = Trial::new(TrialConfig::new(config.clone(), 3, seats)).unwrap();
+        let start = trial.sim().agents().to_vec();
+        play(&mut trial);
+        let end = trial.sim().agents();
+        assert_eq!((end[i].cell, end[i].dir), (start[i].cell, start[i].dir));
+        let moved = (0..N_AGENTS)
+            .filter(|&j| end[j].cell != start[j].cell)
+            .count();
+        assert!(moved >= 1, "the AI teammates play on");
+        assert_eq!(
+            eval_seats(Players::Planners, &config, None),
+            Players::Planners.seats()
+        );
+        assert!(parse_role("medic").is_ok());
+        assert!(
+            parse_role("doctor")
+                .unwrap_err()
+                .contains("medic, engineer, transporter")
+        );
     }
 
     #[test]
