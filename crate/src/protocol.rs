@@ -453,4 +453,66 @@ mod tests {
         assert_eq!(peek_protocol(r#"{"type":"start"}"#), None);
         assert_eq!(peek_protocol("[]"), None);
     }
+
+    /// Decoding untrusted text never panics: random bytes, and every valid
+    /// message cut, spliced and with characters replaced, either decode to a
+    /// message that re-encodes to itself or give an error with a code.
+    #[cfg(not(target_arch = "wasm32"))]
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn check(text: &str) {
+            match ClientMsg::decode(text) {
+                Ok(m) => assert_eq!(ClientMsg::decode(&m.encode()).unwrap(), m),
+                Err(e) => assert!(!e.to_string().is_empty()),
+            }
+            match ServerMsg::decode(text) {
+                Ok(m) => assert_eq!(ServerMsg::decode(&m.encode()).unwrap(), m),
+                Err(e) => {
+                    let _ = ServerMsg::refusal(&e).encode();
+                }
+            }
+            let _ = peek_protocol(text);
+        }
+
+        /// One encoding of every example message (built once: a frame takes a
+        /// short trial to make).
+        fn valid() -> &'static [String] {
+            static VALID: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+            VALID.get_or_init(|| {
+                let mut v: Vec<String> = client_examples().iter().map(ClientMsg::encode).collect();
+                v.extend(server_examples().iter().map(ServerMsg::encode));
+                v
+            })
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(3000))]
+            #[test]
+            fn arbitrary_text_is_refused_cleanly(text in ".{0,200}") {
+                check(&text);
+            }
+
+            #[test]
+            fn damaged_messages_are_refused_cleanly(
+                which in 0usize..13,
+                cut in 0usize..4000,
+                at in 0usize..4000,
+                with in "[\\{}\\[\\]\",:0-9a-z_ -]{0,6}",
+            ) {
+                let all = valid();
+                let m = &all[which % all.len()];
+                let bytes: Vec<char> = m.chars().collect();
+                let cut = cut % (bytes.len() + 1);
+                let at = at % (bytes.len() + 1);
+                let truncated: String = bytes[..cut].iter().collect();
+                check(&truncated);
+                let mut spliced: String = bytes[..at].iter().collect();
+                spliced.push_str(&with);
+                spliced.extend(&bytes[(at + with.len()).min(bytes.len())..]);
+                check(&spliced);
+            }
+        }
+    }
 }
