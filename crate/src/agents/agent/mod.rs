@@ -456,7 +456,12 @@ impl Agent {
     }
 
     fn end_task(&mut self, step: u32) {
-        self.task = Task::Idle;
+        self.start_task(Task::Idle, step);
+    }
+
+    /// Takes up `task` from `step`, forgetting the previous task's progress.
+    fn start_task(&mut self, task: Task, step: u32) {
+        self.task = task;
         self.task_since = step;
         self.route_goal = None;
         self.stuck = 0;
@@ -895,30 +900,20 @@ impl Agent {
             let id = out.post(None, MsgKind::Gather { victim, room });
             self.posted.insert((1, victim), id);
         }
-        let room_of_task = match task {
+        // The room a search or a triage takes the agent to.
+        let room_of = |task: &Task| match *task {
             Task::Search { room, .. } => Some(room),
             Task::Triage { victim } => plan.room_of(victim),
             _ => None,
         };
-        let room_now = match self.task {
-            Task::Search { room, .. } => Some(room),
-            Task::Triage { victim } => plan.room_of(victim),
-            _ => None,
-        };
-        if let Some(room) = room_of_task
-            && room_now != Some(room)
+        if let Some(room) = room_of(&task)
+            && room_of(&self.task) != Some(room)
             && self.chance(self.params.chat.announce_search)
         {
             out.post(None, MsgKind::Heading { room });
         }
         let new_kind = task.key() != self.task.key();
-        self.task = task;
-        self.task_since = step;
-        self.route_goal = None;
-        self.stuck = 0;
-        self.skip.clear();
-        self.looked.clear();
-        self.waiting = None;
+        self.start_task(task, step);
         if new_kind && self.params.decision_latency > 0 {
             self.latency = self.rng.random_range(0..=2 * self.params.decision_latency);
         }

@@ -147,22 +147,9 @@ impl Agent {
             if reach * 4 >= plan.walkable_cells {
                 return finish(self, out);
             }
-            let mut boundary = Vec::new();
-            for (c, &d) in dist.iter().enumerate() {
-                if d == BLOCKED {
-                    continue;
-                }
-                for dir in Dir::ALL {
-                    if let Some(n) = plan.step(c as CellIdx, dir)
-                        && self.belief.rubble[n as usize] > 0
-                        && !boundary.contains(&n)
-                    {
-                        boundary.push(n);
-                    }
-                }
-            }
+            let boundary = self.rubble_around(plan, dist);
             if !boundary.is_empty() {
-                goal = boundary;
+                goal = boundary.into_iter().map(|(_, c)| c).collect();
             }
         }
         match self.nav(plan, view, planner, &Goal::face(goal)) {
@@ -219,6 +206,15 @@ impl Agent {
         let dist = planner.distances(plan, view.cell, |c| {
             self.cell_cost(plan, step, c, fwd, false)
         });
+        let mut out = self.rubble_around(plan, dist);
+        out.sort_unstable();
+        out.into_iter().take(12).map(|(_, c)| c).collect()
+    }
+
+    /// Rubble cells (as this agent believes) next to the cells `dist`
+    /// reaches, each once with the distance of the first reached cell found
+    /// beside it, in cell order.
+    fn rubble_around(&self, plan: &PlanMap, dist: &[u32]) -> Vec<(u32, CellIdx)> {
         let mut out: Vec<(u32, CellIdx)> = Vec::new();
         for (c, &d) in dist.iter().enumerate() {
             if d == BLOCKED {
@@ -233,8 +229,7 @@ impl Agent {
                 }
             }
         }
-        out.sort_unstable();
-        out.into_iter().take(12).map(|(_, c)| c).collect()
+        out
     }
 
     pub(super) fn on_trapped(
