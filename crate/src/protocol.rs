@@ -238,8 +238,7 @@ pub fn peek_protocol(text: &str) -> Option<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::{Action, MarkerCommand, MarkerKind};
-    use crate::grid::{GridConfig, N_AGENTS};
+    use crate::grid::{Action, GridConfig, MarkerCommand, MarkerKind, N_AGENTS};
     use crate::trial::{Seat, Trial, TrialConfig};
 
     fn client_examples() -> Vec<ClientMsg> {

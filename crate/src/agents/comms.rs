@@ -361,9 +361,7 @@ pub fn chat_text(m: &Message, plan: &PlanMap) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::GridConfig;
-    use crate::grid::GridSim;
-    use crate::grid::ascii;
+    use crate::grid::{GridConfig, GridSim, ascii};
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]

@@ -308,9 +308,7 @@ impl Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::GridConfig;
-    use crate::grid::GridSim;
-    use crate::grid::ascii;
+    use crate::grid::{GridConfig, GridSim, ascii};
 
     fn plan(rows: &[&str]) -> PlanMap {
         let config = GridConfig {

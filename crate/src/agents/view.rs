@@ -157,8 +157,7 @@ impl Observer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::GridConfig;
-    use crate::grid::{Action, AgentInput};
+    use crate::grid::{Action, AgentInput, GridConfig};
     use crate::seed::rng;
     use rand::RngExt;
 

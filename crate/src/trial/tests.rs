@@ -48,12 +48,8 @@ fn run_to_end(trial: &mut Trial) -> Vec<Message> {
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn planner_trials_log_what_the_hand_written_loop_logged() {
     let config = GridConfig {
-        mission_steps: Some(240),
-        ..short("saturn-a", 240)
-    };
-    let config = GridConfig {
         planning: true,
-        ..config
+        ..short("saturn-a", 240)
     };
     let seed = 11;
     let expected = {
@@ -88,7 +84,10 @@ fn planner_trials_log_what_the_hand_written_loop_logged() {
     )
     .unwrap();
     let got = text(&run_to_end(&mut trial));
-    assert!(got.contains("\"sub_type\":\"Chat:Message\"") || got.contains("chat"));
+    assert!(
+        got.contains("\"Chat:Message\""),
+        "the agents' chat is logged"
+    );
     assert_eq!(got, expected);
     assert!(trial.stopped());
     assert_eq!(

@@ -144,8 +144,7 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::AgentInput;
-    use crate::grid::Dir;
+    use crate::grid::{AgentInput, Dir};
 
     const WALLED: [&str; 6] = [
         "##############",

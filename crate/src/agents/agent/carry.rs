@@ -322,8 +322,7 @@ mod tests {
     use super::*;
     use crate::agents::AgentParams;
     use crate::agents::belief::VictimInfo;
-    use crate::grid::AgentInput;
-    use crate::grid::Dir;
+    use crate::grid::{AgentInput, Dir};
 
     const ROOM: [&str; 6] = [
         "############",

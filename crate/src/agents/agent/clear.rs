@@ -137,8 +137,7 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::AgentInput;
-    use crate::grid::Dir;
+    use crate::grid::{AgentInput, Dir};
 
     /// B lies behind a rubble doorway the medic (at the top, facing south) sees.
     const DOORWAY: [&str; 7] = [

@@ -69,8 +69,7 @@ mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
     use crate::agents::belief::Mate;
-    use crate::grid::AgentInput;
-    use crate::grid::Dir;
+    use crate::grid::{AgentInput, Dir};
 
     const ROOM: [&str; 6] = [
         "##############",

@@ -214,8 +214,7 @@ impl Agent {
 mod tests {
     use super::super::bench::{Bench, ENGINEER, MEDIC, TRANSPORTER};
     use super::*;
-    use crate::grid::Dir;
-    use crate::grid::VictimState;
+    use crate::grid::{Dir, VictimState};
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
