@@ -18,14 +18,16 @@
 //! and [`ServerMsg::decode`] refuse messages over [`MAX_MESSAGE_BYTES`] and
 //! name the field that is wrong.
 
-use crate::grid::AgentInput;
-use crate::log::{StopReason, VictimCounts};
+use crate::grid::layout::CHANNELS;
+use crate::grid::{AgentInput, Dir, OwnEvent, Phase};
+use crate::log::{ChatData, InterventionData, Message, StopReason, VictimCounts};
+use crate::map::CellIdx;
 use crate::role::Role;
 use crate::trial::PlayerFrame;
 use serde::{Deserialize, Serialize};
 
 /// Changes whenever a message changes shape.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// The largest message either side accepts, in bytes. A full frame of the
 /// Saturn map is a few kilobytes; chat is limited far below this.
@@ -49,7 +51,14 @@ pub enum ClientMsg {
         name: String,
         #[serde(default)]
         resume: Option<String>,
+        /// How the team plays, if this participant is the one who creates it
+        /// (ignored when joining a team that exists).
+        #[serde(default)]
+        options: Option<TeamOptions>,
     },
+    /// The first message of a spectator's connection: follow session
+    /// `session` (its id, not its team code) with the watch view.
+    Watch { protocol: u32, session: String },
     /// Ready to start (the trial starts when every human seat is ready).
     Start,
     /// The participant's input, made while they were shown frame `tick`.
@@ -64,6 +73,30 @@ pub enum ClientMsg {
     Ping { nonce: u32, client_ms: u64 },
     /// The participant leaves for good (an AI teammate may take the seat).
     Leave,
+}
+
+/// What the first participant of an ad-hoc team may choose. Every field is
+/// public knowledge (the mission is named in the page's URL); a server may
+/// cap them (`speed`) or refuse them.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeamOptions {
+    /// Mission id from the catalog (`saturn-a`, …).
+    #[serde(default)]
+    pub mission: Option<String>,
+    /// Parent seed of the trial.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Ticks per 250 ms of wall-clock time (1: real time).
+    #[serde(default)]
+    pub speed: Option<u32>,
+    /// Whether the trial starts with the planning stage.
+    #[serde(default)]
+    pub planning: Option<bool>,
+    /// Length of the mission in steps (short missions for tests and
+    /// tutorials; the mission's own length when `None`).
+    #[serde(default)]
+    pub mission_steps: Option<u32>,
 }
 
 /// Who holds a seat, as the lobby shows it.
@@ -103,25 +136,39 @@ pub enum ErrorCode {
     NotJoined,
     /// The trial is over.
     Ended,
+    /// The session is not running (interrupted, or never existed).
+    UnknownSession,
+    /// The client sends faster than a person can; messages were dropped.
+    Flooding,
 }
 
 /// What the server sends one participant.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ServerMsg {
     /// The participant holds `role` in `team`; `resume` takes the seat back
-    /// after a lost connection.
+    /// after a lost connection. `mission` names the public plan to draw;
+    /// `speed` is the team's ticks per 250 ms.
     Welcome {
         protocol: u32,
         team: String,
         seat: u8,
         role: Role,
         resume: String,
+        mission: String,
+        speed: u32,
     },
     /// Who holds which seat (sent on every change before the start).
     Lobby { seats: Vec<SeatInfo> },
-    /// What the participant may know after a tick.
+    /// What the participant may know after a tick, whole (the first frame,
+    /// and the first after a resume).
     Frame { frame: Box<PlayerFrame> },
+    /// What the participant may know after a tick, as the change from the
+    /// frame of step `delta.base` (the last one sent to them).
+    Delta { delta: Box<FrameDelta> },
+    /// Session-log lines, in order (spectators only: the watch view is the
+    /// trusted one and re-simulates the trial from them).
+    Log { lines: Vec<Message> },
     /// The answer to [`ClientMsg::Ping`], with the tick the server is at.
     Pong {
         nonce: u32,
@@ -219,6 +266,160 @@ impl ServerMsg {
     }
 }
 
+/// One frame as the change from the previous frame sent to the same
+/// participant: the pose, clock and score in full (a few bytes), the visible
+/// cells only when they changed, and only the cell contents the participant
+/// did not already have in the base frame. Over a WebSocket, which delivers
+/// in order, the client always holds the base; [`FrameDelta::apply`] still
+/// checks it, so a lost or reordered message is an error, not a wrong view.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameDelta {
+    /// The step of the frame this applies to.
+    pub base: u32,
+    pub step: u32,
+    pub phase: Phase,
+    pub score: u32,
+    pub evacuated: VictimCounts,
+    pub blackout: bool,
+    pub cell: CellIdx,
+    pub dir: Dir,
+    pub carrying: Option<u8>,
+    /// The visible cells, in order, when they differ from the base frame's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cells: Option<Vec<CellIdx>>,
+    /// (index into the visible cells, contents) for every visible cell whose
+    /// contents differ from the base frame's, or that the base did not show.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contents: Vec<(u32, [u8; CHANNELS])>,
+    /// The whole marker map, when it changed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub markers: Option<Vec<(CellIdx, u8)>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<OwnEvent>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub chat: Vec<ChatData>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub interventions: Vec<InterventionData>,
+}
+
+/// A delta that does not fit the frame the client holds.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DeltaError {
+    #[error("delta from step {base} does not apply to the frame of step {held}")]
+    WrongBase { base: u32, held: u32 },
+    #[error("delta leaves visible cell {cell} without contents")]
+    MissingContents { cell: CellIdx },
+    #[error("delta names cell index {index} of {len} visible cells")]
+    BadIndex { index: u32, len: usize },
+}
+
+impl FrameDelta {
+    /// The change from `base` to `next` (frames of the same participant).
+    pub fn between(base: &PlayerFrame, next: &PlayerFrame) -> FrameDelta {
+        let (old, new) = (&base.obs, &next.obs);
+        // Visible sets are a few hundred cells; a sorted index of the base
+        // keeps this linear-logarithmic rather than quadratic.
+        let mut index: Vec<(CellIdx, [u8; CHANNELS])> = old
+            .cells
+            .iter()
+            .copied()
+            .zip(old.contents.iter().copied())
+            .collect();
+        index.sort_unstable_by_key(|&(c, _)| c);
+        let contents = new
+            .cells
+            .iter()
+            .zip(&new.contents)
+            .enumerate()
+            .filter(|&(_, (c, e))| {
+                index
+                    .binary_search_by_key(c, |&(k, _)| k)
+                    .map_or(true, |i| index[i].1 != *e)
+            })
+            .map(|(i, (_, e))| (i as u32, *e))
+            .collect();
+        FrameDelta {
+            base: base.step,
+            step: next.step,
+            phase: next.phase,
+            score: next.score,
+            evacuated: next.evacuated,
+            blackout: next.blackout,
+            cell: next.cell,
+            dir: next.dir,
+            carrying: next.carrying,
+            cells: (old.cells != new.cells).then(|| new.cells.clone()),
+            contents,
+            markers: (old.markers != new.markers).then(|| new.markers.clone()),
+            events: next.events.clone(),
+            chat: next.chat.clone(),
+            interventions: next.interventions.clone(),
+        }
+    }
+
+    /// Turns `frame` (the base) into the frame this delta describes (seat,
+    /// role and the stage lengths never change); on an error `frame` is left
+    /// as it was.
+    pub fn apply(&self, frame: &mut PlayerFrame) -> Result<(), DeltaError> {
+        if frame.step != self.base {
+            return Err(DeltaError::WrongBase {
+                base: self.base,
+                held: frame.step,
+            });
+        }
+        let cells = self.cells.as_ref().unwrap_or(&frame.obs.cells);
+        let mut index: Vec<(CellIdx, [u8; CHANNELS])> = frame
+            .obs
+            .cells
+            .iter()
+            .copied()
+            .zip(frame.obs.contents.iter().copied())
+            .collect();
+        index.sort_unstable_by_key(|&(c, _)| c);
+        let mut contents: Vec<Option<[u8; CHANNELS]>> = cells
+            .iter()
+            .map(|c| {
+                index
+                    .binary_search_by_key(c, |&(k, _)| k)
+                    .ok()
+                    .map(|i| index[i].1)
+            })
+            .collect();
+        for &(i, e) in &self.contents {
+            let slot = contents.get_mut(i as usize).ok_or(DeltaError::BadIndex {
+                index: i,
+                len: cells.len(),
+            })?;
+            *slot = Some(e);
+        }
+        let contents = contents
+            .iter()
+            .zip(cells)
+            .map(|(e, &cell)| e.ok_or(DeltaError::MissingContents { cell }))
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Some(cells) = &self.cells {
+            frame.obs.cells.clone_from(cells);
+        }
+        frame.obs.contents = contents;
+        if let Some(markers) = &self.markers {
+            frame.obs.markers.clone_from(markers);
+        }
+        frame.step = self.step;
+        frame.phase = self.phase;
+        frame.score = self.score;
+        frame.evacuated = self.evacuated;
+        frame.blackout = self.blackout;
+        frame.cell = self.cell;
+        frame.dir = self.dir;
+        frame.carrying = self.carrying;
+        frame.events.clone_from(&self.events);
+        frame.chat.clone_from(&self.chat);
+        frame.interventions.clone_from(&self.interventions);
+        Ok(())
+    }
+}
+
 /// The `protocol` of a hello message, read even when the rest of it does not
 /// parse in this version (`None`: not a hello message at all).
 pub fn peek_protocol(text: &str) -> Option<u32> {
@@ -249,6 +450,13 @@ mod tests {
                 role: Some(Role::Engineer),
                 name: "Ada".into(),
                 resume: None,
+                options: Some(TeamOptions {
+                    mission: Some("saturn-b".into()),
+                    seed: Some(9),
+                    speed: Some(4),
+                    planning: Some(false),
+                    mission_steps: Some(400),
+                }),
             },
             ClientMsg::Hello {
                 protocol: PROTOCOL_VERSION,
@@ -256,6 +464,11 @@ mod tests {
                 role: None,
                 name: "Bo".into(),
                 resume: Some("token".into()),
+                options: None,
+            },
+            ClientMsg::Watch {
+                protocol: PROTOCOL_VERSION,
+                session: "0123abcd".into(),
             },
             ClientMsg::Start,
             ClientMsg::Input {
@@ -292,6 +505,105 @@ mod tests {
         trial.frame(0).unwrap()
     }
 
+    /// The first lines of a short logged trial.
+    fn a_log() -> String {
+        let config = GridConfig {
+            mission_steps: Some(3),
+            planning: false,
+            ..GridConfig::default()
+        };
+        let seats: [Seat; N_AGENTS] = [Seat::Planner, Seat::Planner, Seat::Planner];
+        let spec = crate::trial::LogSpec {
+            trial_id: "t".into(),
+            source: "test".into(),
+            start_unix_ms: 0,
+        };
+        let mut trial = Trial::new(TrialConfig::new(config, 3, seats).logged(spec)).unwrap();
+        let mut lines = trial.take_lines();
+        for t in 0..2 {
+            lines.extend(trial.step(&[None; N_AGENTS], t).unwrap().lines);
+        }
+        crate::log::to_log(&lines)
+    }
+
+    /// Every frame of a whole trial, rebuilt on the client from deltas, is
+    /// the frame the server meant; and standing still costs little.
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn deltas_rebuild_every_frame() {
+        let config = GridConfig {
+            mission_steps: Some(200),
+            ..GridConfig::default()
+        };
+        let seats: [Seat; N_AGENTS] = [Seat::Planner, Seat::Planner, Seat::Planner];
+        let mut trial = Trial::new(TrialConfig::new(config, 5, seats)).unwrap();
+        let mut held: Vec<PlayerFrame> = (0..N_AGENTS).map(|i| trial.frame(i).unwrap()).collect();
+        let (mut whole, mut sent) = (0usize, 0usize);
+        for t in 0..210 {
+            trial.step(&[None; N_AGENTS], t).unwrap();
+            for (i, h) in held.iter_mut().enumerate() {
+                let next = trial.frame(i).unwrap();
+                let msg = ServerMsg::Delta {
+                    delta: Box::new(FrameDelta::between(h, &next)),
+                };
+                let text = msg.encode();
+                whole += ServerMsg::Frame {
+                    frame: Box::new(next.clone()),
+                }
+                .encode()
+                .len();
+                sent += text.len();
+                let ServerMsg::Delta { delta } = ServerMsg::decode(&text).unwrap() else {
+                    unreachable!()
+                };
+                delta.apply(h).unwrap();
+                assert_eq!(*h, next, "seat {i} step {t}");
+            }
+        }
+        assert!(
+            sent * 2 < whole,
+            "deltas {sent} bytes, whole frames {whole}"
+        );
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn a_delta_refuses_the_wrong_base() {
+        let f = a_frame();
+        let mut next = f.clone();
+        next.step += 1;
+        next.obs.cells.push(CellIdx::MAX);
+        next.obs.contents.push([1; CHANNELS]);
+        let d = FrameDelta::between(&f, &next);
+        let mut other = f.clone();
+        other.step += 5;
+        let before = other.clone();
+        assert_eq!(
+            d.apply(&mut other),
+            Err(DeltaError::WrongBase {
+                base: f.step,
+                held: f.step + 5
+            })
+        );
+        assert_eq!(other, before);
+        let mut bad = d.clone();
+        bad.contents.retain(|&(_, e)| e != [1; CHANNELS]);
+        let mut held = f.clone();
+        assert_eq!(
+            bad.apply(&mut held),
+            Err(DeltaError::MissingContents { cell: CellIdx::MAX })
+        );
+        assert_eq!(held, f);
+        bad.contents.push((1_000_000, [0; CHANNELS]));
+        assert!(matches!(
+            bad.apply(&mut held),
+            Err(DeltaError::BadIndex { .. })
+        ));
+        let mut ok = f;
+        d.apply(&mut ok).unwrap();
+        assert_eq!(ok, next);
+    }
+
     fn server_examples() -> Vec<ServerMsg> {
         vec![
             ServerMsg::Welcome {
@@ -300,6 +612,8 @@ mod tests {
                 seat: 1,
                 role: Role::Engineer,
                 resume: "token".into(),
+                mission: "saturn-a".into(),
+                speed: 1,
             },
             ServerMsg::Lobby {
                 seats: vec![
@@ -321,6 +635,12 @@ mod tests {
             },
             ServerMsg::Frame {
                 frame: Box::new(a_frame()),
+            },
+            ServerMsg::Delta {
+                delta: Box::new(FrameDelta::between(&PlayerFrame::default(), &a_frame())),
+            },
+            ServerMsg::Log {
+                lines: crate::log::parse_log(&a_log()).unwrap(),
             },
             ServerMsg::Pong {
                 nonce: 7,
@@ -446,6 +766,7 @@ mod tests {
             role: None,
             name: "x".into(),
             resume: None,
+            options: None,
         }
         .encode();
         assert_eq!(peek_protocol(&now), Some(PROTOCOL_VERSION));
@@ -495,7 +816,7 @@ mod tests {
 
             #[test]
             fn damaged_messages_are_refused_cleanly(
-                which in 0usize..13,
+                which in 0usize..17,
                 cut in 0usize..4000,
                 at in 0usize..4000,
                 with in "[\\{}\\[\\]\",:0-9a-z_ -]{0,6}",
