@@ -59,7 +59,10 @@ pub enum ClientMsg {
     /// The first message of a spectator's connection: follow session
     /// `session` (its id, not its team code) with the watch view.
     Watch { protocol: u32, session: String },
-    /// Ready to start (the trial starts when every human seat is ready).
+    /// Before the start: move to the free seat of `role`.
+    Role { role: Role },
+    /// Start the mission now, with AI teammates in the free seats (it also
+    /// starts by itself when the third person joins).
     Start,
     /// The participant's input, made while they were shown frame `tick`.
     Input { tick: u32, input: AgentInput },
@@ -97,6 +100,15 @@ pub struct TeamOptions {
     /// tutorials; the mission's own length when `None`).
     #[serde(default)]
     pub mission_steps: Option<u32>,
+}
+
+/// One quick-chat request a page offers: a button labelled `label` that
+/// sends `command` (a slash command) as chat.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuickChatOption {
+    pub command: String,
+    pub label: String,
 }
 
 /// Who holds a seat, as the lobby shows it.
@@ -157,6 +169,9 @@ pub enum ServerMsg {
         resume: String,
         mission: String,
         speed: u32,
+        /// The quick-chat requests the AI teammates understand, as buttons.
+        #[serde(default)]
+        quick_chat: Vec<QuickChatOption>,
     },
     /// Who holds which seat (sent on every change before the start).
     Lobby { seats: Vec<SeatInfo> },
@@ -166,6 +181,11 @@ pub enum ServerMsg {
     /// What the participant may know after a tick, as the change from the
     /// frame of step `delta.base` (the last one sent to them).
     Delta { delta: Box<FrameDelta> },
+    /// What the participant had seen before they reconnected: the object
+    /// and state channels (`grid::layout::OBJECT`, `STATE`) of each cell when
+    /// last seen, for the cells ever seen (sent after a resume, before its
+    /// frame; a long memory comes in several messages).
+    Recall { cells: Vec<(CellIdx, [u8; 2])> },
     /// Session-log lines, in order (spectators only: the watch view is the
     /// trusted one and re-simulates the trial from them).
     Log { lines: Vec<Message> },
@@ -470,6 +490,9 @@ mod tests {
                 protocol: PROTOCOL_VERSION,
                 session: "0123abcd".into(),
             },
+            ClientMsg::Role {
+                role: Role::Transporter,
+            },
             ClientMsg::Start,
             ClientMsg::Input {
                 tick: 42,
@@ -614,6 +637,13 @@ mod tests {
                 resume: "token".into(),
                 mission: "saturn-a".into(),
                 speed: 1,
+                quick_chat: vec![QuickChatOption {
+                    command: "/medic".into(),
+                    label: "Need medic".into(),
+                }],
+            },
+            ServerMsg::Recall {
+                cells: vec![(12, [1, 0]), (13, [2, 1])],
             },
             ServerMsg::Lobby {
                 seats: vec![
@@ -816,7 +846,7 @@ mod tests {
 
             #[test]
             fn damaged_messages_are_refused_cleanly(
-                which in 0usize..17,
+                which in 0usize..19,
                 cut in 0usize..4000,
                 at in 0usize..4000,
                 with in "[\\{}\\[\\]\",:0-9a-z_ -]{0,6}",
