@@ -7,7 +7,8 @@ use usar_core::grid::{
 };
 use usar_core::log::{
     Data, EventDetail, Intervention, Message, PlayerKind, PlayerSpec, RecordError, Recorder,
-    ReplayError, StopReason, format_timestamp, parse_log, parse_timestamp, replay, to_log,
+    ReplayError, Replayer, StopReason, format_timestamp, parse_log, parse_timestamp, replay,
+    to_log,
 };
 use usar_core::seed::{SimRng, rng};
 
@@ -636,4 +637,38 @@ mod properties {
             prop_assert_eq!(report.steps, sim.step_count());
         }
     }
+}
+
+/// Fed one line at a time, a replay is at every step in the state the lines
+/// so far describe, and a log cut after any line replays up to the cut.
+#[test]
+fn a_replayer_follows_a_log_line_by_line() {
+    let (log, _) = record(GridConfig::default(), 13, 600);
+    let mut r = Replayer::new(&log[0]).unwrap();
+    let mut steps = 0;
+    for m in &log[1..] {
+        r.push(m).unwrap();
+        if let Data::State(s) = &m.data {
+            steps += 1;
+            assert_eq!(r.step(), s.step);
+            assert_eq!(r.step(), steps);
+        }
+    }
+    assert!(r.stopped());
+    assert_eq!(r.lines(), log.len());
+    let whole = replay(&log).unwrap();
+    let report = r.finish().unwrap();
+    assert_eq!(
+        (report.score, report.state_hash),
+        (whole.score, whole.state_hash)
+    );
+    // A cut log is followed up to the cut, and says it is cut at the end.
+    let cut = &log[..log.len() / 2];
+    let mut r = Replayer::new(&cut[0]).unwrap();
+    for m in &cut[1..] {
+        r.push(m).unwrap();
+    }
+    assert!(!r.stopped());
+    let e = r.finish().unwrap_err();
+    assert!(e.to_string().contains("truncated"), "{e}");
 }

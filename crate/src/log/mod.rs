@@ -24,7 +24,8 @@
 //!   into messages.
 //! - `reader`: [`parse_log`] and [`Message::from_line`], with errors naming
 //!   the line and the field.
-//! - `replay`: [`replay()`], its [`ReplayReport`] and [`ReplayError`].
+//! - `replay`: [`replay()`], its [`ReplayReport`] and [`ReplayError`]; [`Replayer`], the
+//!   same checks fed one line at a time (spectators, seekable replays, recovery).
 //!
 //! Every public item is re-exported here, so `usar_core::log::X` is the path
 //! to use.
@@ -36,7 +37,7 @@ mod schema;
 
 pub use reader::{LogError, parse_log};
 pub use recorder::{RecordError, Recorder};
-pub use replay::{ReplayError, ReplayReport, replay};
+pub use replay::{ReplayError, ReplayReport, Replayer, replay};
 pub use schema::{
     ActionRefused, ChatData, Data, EventData, EventDetail, FORMAT, Header, Intervention,
     InterventionData, MS_PER_STEP, MarkerPlaced, MarkerRemoved, Message, MissionState, Msg,

@@ -2,8 +2,8 @@
 
 use super::recorder::{event_data, players_of, state_data, stop_data};
 use super::schema::{
-    ChatData, Data, EventData, FORMAT, InterventionData, Message, StateData, StopReason, TrialStop,
-    VictimCounts, hash_hex,
+    ChatData, Data, EventData, FORMAT, InterventionData, Message, StateData, StopReason,
+    TrialStart, TrialStop, VictimCounts, hash_hex,
 };
 use crate::grid::{GridSim, HZ};
 use crate::seed::EpisodeSeeds;
@@ -112,105 +112,188 @@ fn state_difference(sim: &GridSim, rec: &StateData, exp: &StateData) -> Option<S
 /// score, evacuations and state hash must equal the final state. Chat and
 /// intervention messages are carried through untouched.
 pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
-    let malformed = |line: usize, message: String| ReplayError::Malformed { line, message };
     let Some(first) = messages.first() else {
-        return Err(malformed(1, "the log is empty".to_string()));
+        return Err(ReplayError::Malformed {
+            line: 1,
+            message: "the log is empty".to_string(),
+        });
     };
-    let Data::TrialStart(start) = &first.data else {
-        return Err(malformed(
-            1,
-            format!(
-                "the first message must be the trial start (trial/start), found {}/{}",
-                first.header.message_type, first.msg.sub_type
-            ),
-        ));
-    };
-    let diverge =
-        |line: usize, step: u32, what: String| ReplayError::Divergence { line, step, what };
-    if start.format != FORMAT {
-        return Err(malformed(
-            1,
-            format!("data.format: expected `{FORMAT}`, found `{}`", start.format),
-        ));
+    let mut r = Replayer::new(first)?;
+    for m in &messages[1..] {
+        r.push(m)?;
     }
-    if start.step_hz != HZ {
-        return Err(malformed(
-            1,
-            format!("data.step_hz: expected {HZ}, found {}", start.step_hz),
-        ));
-    }
-    if start.mission != start.config.mission || start.region != start.config.region {
-        return Err(malformed(
-            1,
-            format!(
-                "data.mission/region `{}`/`{}` differ from the config's `{}`/`{}`",
-                start.mission, start.region, start.config.mission, start.config.region
-            ),
-        ));
-    }
-    let derived = EpisodeSeeds::from_parent(start.seeds.parent);
-    if start.seeds != derived {
-        return Err(diverge(
-            1,
-            0,
-            format!(
-                "child seeds: recorded {}, derived from parent {}: {}",
-                json(&start.seeds),
-                start.seeds.parent,
-                json(&derived)
-            ),
-        ));
-    }
-    let mut sim = GridSim::new(start.config.clone(), start.seeds.parent)
-        .map_err(|e| malformed(1, format!("data.config: {e}")))?;
-    for (i, p) in start.players.iter().enumerate() {
-        if p.agent as usize != i || p.role != start.config.roles[i] {
+    r.finish()
+}
+
+/// A replay fed one line at a time: what a spectator following a live
+/// session, a seekable replay view and a server recovering an interrupted
+/// session run. Every line is checked as [`replay()`] checks it; the
+/// simulator is always in the state the lines so far describe.
+#[derive(Debug)]
+pub struct Replayer {
+    start: TrialStart,
+    trial_id: String,
+    sim: GridSim,
+    /// Lines taken, the trial start included.
+    lines: usize,
+    /// Events the simulator produced that the log has not recorded yet.
+    pending: VecDeque<EventData>,
+    chats: Vec<ChatData>,
+    interventions: Vec<InterventionData>,
+    stop: Option<TrialStop>,
+}
+
+impl Replayer {
+    /// Starts from the trial-start line (line 1 of a log).
+    pub fn new(first: &Message) -> Result<Replayer, ReplayError> {
+        let malformed = |line: usize, message: String| ReplayError::Malformed { line, message };
+        let Data::TrialStart(start) = &first.data else {
             return Err(malformed(
                 1,
                 format!(
-                    "data.players[{i}]: agent {} with role {} does not match agent {i} of the config ({})",
-                    p.agent,
-                    p.role.name(),
-                    start.config.roles[i].name()
+                    "the first message must be the trial start (trial/start), found {}/{}",
+                    first.header.message_type, first.msg.sub_type
+                ),
+            ));
+        };
+        let diverge =
+            |line: usize, step: u32, what: String| ReplayError::Divergence { line, step, what };
+        if start.format != FORMAT {
+            return Err(malformed(
+                1,
+                format!("data.format: expected `{FORMAT}`, found `{}`", start.format),
+            ));
+        }
+        if start.step_hz != HZ {
+            return Err(malformed(
+                1,
+                format!("data.step_hz: expected {HZ}, found {}", start.step_hz),
+            ));
+        }
+        if start.mission != start.config.mission || start.region != start.config.region {
+            return Err(malformed(
+                1,
+                format!(
+                    "data.mission/region `{}`/`{}` differ from the config's `{}`/`{}`",
+                    start.mission, start.region, start.config.mission, start.config.region
                 ),
             ));
         }
-    }
-    if (start.planning_steps, start.total_steps) != (sim.planning_steps(), sim.total_steps()) {
-        return Err(diverge(
-            1,
-            0,
-            format!(
-                "trial length: recorded {} planning of {} steps, replayed {} of {}",
-                start.planning_steps,
-                start.total_steps,
-                sim.planning_steps(),
-                sim.total_steps()
-            ),
-        ));
-    }
-    let initial = players_of(&sim);
-    for (i, (r, e)) in start.initial_players.iter().zip(&initial).enumerate() {
-        if r != e {
+        let derived = EpisodeSeeds::from_parent(start.seeds.parent);
+        if start.seeds != derived {
             return Err(diverge(
                 1,
                 0,
                 format!(
-                    "agent {i} initial state: recorded {}, replayed {} (was the episode not started from its seed?)",
-                    json(r),
-                    json(e)
+                    "child seeds: recorded {}, derived from parent {}: {}",
+                    json(&start.seeds),
+                    start.seeds.parent,
+                    json(&derived)
                 ),
             ));
         }
+        let sim = GridSim::new(start.config.clone(), start.seeds.parent)
+            .map_err(|e| malformed(1, format!("data.config: {e}")))?;
+        for (i, p) in start.players.iter().enumerate() {
+            if p.agent as usize != i || p.role != start.config.roles[i] {
+                return Err(malformed(
+                    1,
+                    format!(
+                        "data.players[{i}]: agent {} with role {} does not match agent {i} of the config ({})",
+                        p.agent,
+                        p.role.name(),
+                        start.config.roles[i].name()
+                    ),
+                ));
+            }
+        }
+        if (start.planning_steps, start.total_steps) != (sim.planning_steps(), sim.total_steps()) {
+            return Err(diverge(
+                1,
+                0,
+                format!(
+                    "trial length: recorded {} planning of {} steps, replayed {} of {}",
+                    start.planning_steps,
+                    start.total_steps,
+                    sim.planning_steps(),
+                    sim.total_steps()
+                ),
+            ));
+        }
+        let initial = players_of(&sim);
+        for (i, (r, e)) in start.initial_players.iter().zip(&initial).enumerate() {
+            if r != e {
+                return Err(diverge(
+                    1,
+                    0,
+                    format!(
+                        "agent {i} initial state: recorded {}, replayed {} (was the episode not started from its seed?)",
+                        json(r),
+                        json(e)
+                    ),
+                ));
+            }
+        }
+        Ok(Replayer {
+            start: (**start).clone(),
+            trial_id: first.msg.trial_id.clone(),
+            sim,
+            lines: 1,
+            pending: VecDeque::new(),
+            chats: Vec::new(),
+            interventions: Vec::new(),
+            stop: None,
+        })
     }
 
-    let trial_id = &first.msg.trial_id;
-    let mut pending: VecDeque<EventData> = VecDeque::new();
-    let mut chats = Vec::new();
-    let mut interventions = Vec::new();
-    let mut stop: Option<&TrialStop> = None;
-    for (k, m) in messages.iter().enumerate().skip(1) {
-        let line = k + 1;
+    /// The trial-start line's data.
+    pub fn start(&self) -> &TrialStart {
+        &self.start
+    }
+
+    /// The simulator after the lines so far.
+    pub fn sim(&self) -> &GridSim {
+        &self.sim
+    }
+
+    /// Steps re-simulated so far.
+    pub fn step(&self) -> u32 {
+        self.sim.step_count()
+    }
+
+    /// Lines taken so far, the trial start included.
+    pub fn lines(&self) -> usize {
+        self.lines
+    }
+
+    /// The trial-stop line has been taken.
+    pub fn stopped(&self) -> bool {
+        self.stop.is_some()
+    }
+
+    /// The chat and interventions of the lines so far.
+    pub fn chats(&self) -> &[ChatData] {
+        &self.chats
+    }
+
+    pub fn interventions(&self) -> &[InterventionData] {
+        &self.interventions
+    }
+
+    /// Takes the next line of the log.
+    pub fn push(&mut self, m: &Message) -> Result<(), ReplayError> {
+        let line = self.lines + 1;
+        self.take(line, m)?;
+        self.lines = line;
+        Ok(())
+    }
+
+    fn take(&mut self, line: usize, m: &Message) -> Result<(), ReplayError> {
+        let malformed = |line: usize, message: String| ReplayError::Malformed { line, message };
+        let diverge =
+            |line: usize, step: u32, what: String| ReplayError::Divergence { line, step, what };
+        let (sim, start, pending) = (&mut self.sim, &self.start, &mut self.pending);
+        let trial_id = &self.trial_id;
         if &m.msg.trial_id != trial_id {
             return Err(malformed(
                 line,
@@ -220,7 +303,7 @@ pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
                 ),
             ));
         }
-        if stop.is_some() {
+        if self.stop.is_some() {
             return Err(malformed(line, "message after the trial stop".to_string()));
         }
         let step = sim.step_count();
@@ -298,8 +381,8 @@ pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
                     ));
                 }
             }
-            Data::Chat(c) => chats.push(c.clone()),
-            Data::Intervention(i) => interventions.push(i.clone()),
+            Data::Chat(c) => self.chats.push(c.clone()),
+            Data::Intervention(i) => self.interventions.push(i.clone()),
             Data::TrialStop(t) => {
                 let exp = stop_data(&sim, t.reason);
                 if t.step != exp.step {
@@ -350,27 +433,31 @@ pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
                 if let Some(what) = what {
                     return Err(diverge(line, step, what));
                 }
-                stop = Some(t);
+                self.stop = Some(t.clone());
             }
         }
+        Ok(())
     }
-    let last = messages.len();
-    let Some(stop) = stop else {
-        return Err(malformed(
-            last,
-            "the log ends without a trial stop message (truncated?)".to_string(),
-        ));
-    };
-    debug_assert!(pending.is_empty(), "checked at the stop");
-    Ok(ReplayReport {
-        trial_id: trial_id.clone(),
-        steps: sim.step_count(),
-        score: sim.score(),
-        state_hash: sim.state_hash(),
-        evacuated: stop.evacuated,
-        reason: stop.reason,
-        chats,
-        interventions,
-        sim,
-    })
+
+    /// The report of a log that ended with its trial stop.
+    pub fn finish(self) -> Result<ReplayReport, ReplayError> {
+        let Some(stop) = self.stop else {
+            return Err(ReplayError::Malformed {
+                line: self.lines,
+                message: "the log ends without a trial stop message (truncated?)".to_string(),
+            });
+        };
+        debug_assert!(self.pending.is_empty(), "checked at the stop");
+        Ok(ReplayReport {
+            trial_id: self.trial_id,
+            steps: self.sim.step_count(),
+            score: self.sim.score(),
+            state_hash: self.sim.state_hash(),
+            evacuated: stop.evacuated,
+            reason: stop.reason,
+            chats: self.chats,
+            interventions: self.interventions,
+            sim: self.sim,
+        })
+    }
 }
