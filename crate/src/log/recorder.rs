@@ -4,10 +4,11 @@
 
 use super::schema::{
     ActionRefused, ChatData, Data, EventData, EventDetail, FORMAT, Header, Intervention,
-    InterventionData, MarkerPlaced, MarkerRemoved, Message, MissionState, Msg, Perturbation,
-    Player, PlayerSpec, PlayerState, RubbleCollapse, RubbleDestroyed, Signal, StateData,
-    StopReason, Triage, TrialStart, TrialStop, VERSION, VictimCounts, VictimEvacuated,
-    VictimHandedOver, VictimMoved, elapsed_milliseconds, format_timestamp, hash_hex, mission_timer,
+    InterventionData, LateInput, MarkerPlaced, MarkerRemoved, Message, MissionState, Msg,
+    Perturbation, Player, PlayerSpec, PlayerState, RubbleCollapse, RubbleDestroyed, SeatData,
+    Signal, StateData, StopReason, Triage, TrialStart, TrialStop, VERSION, VictimCounts,
+    VictimEvacuated, VictimHandedOver, VictimMoved, elapsed_milliseconds, format_timestamp,
+    hash_hex, mission_timer,
 };
 use crate::grid::{AgentInput, Event, EventKind, GridSim, HZ, N_AGENTS, SignalResult, VictimState};
 use crate::map::VictimType;
@@ -52,6 +53,7 @@ pub(super) fn state_data(sim: &GridSim, inputs: &[AgentInput; N_AGENTS]) -> Stat
         players: players_of(sim),
         inputs: *inputs,
         score: sim.score(),
+        late: Vec::new(),
     }
 }
 
@@ -342,6 +344,17 @@ impl Recorder {
         inputs: &[AgentInput; N_AGENTS],
         unix_ms: i64,
     ) -> Result<Vec<Message>, RecordError> {
+        self.step_late(sim, inputs, &[], unix_ms)
+    }
+
+    /// [`Recorder::step`], noting the inputs that arrived late.
+    pub fn step_late(
+        &mut self,
+        sim: &GridSim,
+        inputs: &[AgentInput; N_AGENTS],
+        late: &[LateInput],
+        unix_ms: i64,
+    ) -> Result<Vec<Message>, RecordError> {
         self.check_open()?;
         if sim.seeds() != self.seeds {
             return Err(RecordError::OtherEpisode);
@@ -357,7 +370,9 @@ impl Recorder {
         }
         self.step += 1;
         let mut out = Vec::with_capacity(1 + sim.events().len());
-        out.push(self.message(unix_ms, Data::State(state_data(sim, inputs))));
+        let mut state = state_data(sim, inputs);
+        state.late.extend_from_slice(late);
+        out.push(self.message(unix_ms, Data::State(state)));
         for e in sim.events() {
             let data = Data::Event(event_data(sim, &self.players, e));
             out.push(self.message(unix_ms, data));
@@ -401,6 +416,12 @@ impl Recorder {
     ) -> Result<Message, RecordError> {
         self.check_open()?;
         Ok(self.message(unix_ms, Data::Intervention(data)))
+    }
+
+    /// A seat line whose data the producer built ([`SeatData::new`]).
+    pub fn seat_line(&self, data: SeatData, unix_ms: i64) -> Result<Message, RecordError> {
+        self.check_open()?;
+        Ok(self.message(unix_ms, Data::Seat(data)))
     }
 
     /// The trial-stop message; nothing can be recorded after it.

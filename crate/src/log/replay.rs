@@ -5,7 +5,7 @@ use super::schema::{
     ChatData, Data, EventData, FORMAT, InterventionData, Message, StateData, StopReason,
     TrialStart, TrialStop, VictimCounts, hash_hex,
 };
-use crate::grid::{GridSim, HZ};
+use crate::grid::{GridSim, HZ, N_AGENTS};
 use crate::seed::EpisodeSeeds;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -344,8 +344,15 @@ impl Replayer {
                         ),
                     ));
                 }
+                if let Some(l) = s.late.iter().find(|l| usize::from(l.agent) >= N_AGENTS) {
+                    return Err(malformed(
+                        line,
+                        format!("data.late: agent {} does not exist", l.agent),
+                    ));
+                }
                 sim.step(&s.inputs);
-                let exp = state_data(&sim, &s.inputs);
+                let mut exp = state_data(sim, &s.inputs);
+                exp.late.clone_from(&s.late);
                 if let Some(what) = state_difference(&sim, s, &exp) {
                     return Err(diverge(line, s.step, what));
                 }
@@ -383,6 +390,8 @@ impl Replayer {
             }
             Data::Chat(c) => self.chats.push(c.clone()),
             Data::Intervention(i) => self.interventions.push(i.clone()),
+            // Who played a seat does not change what its inputs did.
+            Data::Seat(_) => {}
             Data::TrialStop(t) => {
                 let exp = stop_data(&sim, t.reason);
                 if t.step != exp.step {

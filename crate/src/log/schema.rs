@@ -62,6 +62,7 @@ pub enum Data {
     Event(EventData),
     Chat(ChatData),
     Intervention(InterventionData),
+    Seat(SeatData),
     TrialStop(TrialStop),
 }
 
@@ -73,22 +74,24 @@ pub enum Topic {
     Event,
     Chat,
     Intervention,
+    Seat,
     TrialStop,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 6] = [
+    pub const ALL: [Topic; 7] = [
         Topic::TrialStart,
         Topic::State,
         Topic::Event,
         Topic::Chat,
         Topic::Intervention,
+        Topic::Seat,
         Topic::TrialStop,
     ];
 
     pub fn message_type(self) -> &'static str {
         match self {
-            Topic::TrialStart | Topic::TrialStop => "trial",
+            Topic::TrialStart | Topic::TrialStop | Topic::Seat => "trial",
             Topic::State => "observation",
             Topic::Event => "event",
             Topic::Chat => "chat",
@@ -101,6 +104,7 @@ impl Topic {
         match self {
             Topic::TrialStart => Some("start"),
             Topic::TrialStop => Some("stop"),
+            Topic::Seat => Some("seat"),
             Topic::State => Some("state"),
             Topic::Event => None,
             Topic::Chat => Some("Chat:Message"),
@@ -127,6 +131,7 @@ impl Data {
             Data::Event(_) => Topic::Event,
             Data::Chat(_) => Topic::Chat,
             Data::Intervention(_) => Topic::Intervention,
+            Data::Seat(_) => Topic::Seat,
             Data::TrialStop(_) => Topic::TrialStop,
         }
     }
@@ -301,6 +306,20 @@ pub struct StateData {
     pub inputs: [AgentInput; N_AGENTS],
     /// Team score M1 after the step.
     pub score: u32,
+    /// Inputs of this step that a participant made while shown an earlier
+    /// step than the last one (they arrived late and were applied now).
+    /// Omitted when empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub late: Vec<LateInput>,
+}
+
+/// An input applied later than the tick it was made on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LateInput {
+    pub agent: u8,
+    /// The step of the frame the participant was shown when they made it.
+    pub made_on: u32,
 }
 
 // ----- events -----
@@ -549,6 +568,56 @@ impl ChatData {
     }
 }
 
+/// Why a seat changed hands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeatReason {
+    /// The participant's connection was lost; an AI teammate plays for them
+    /// while their seat is kept.
+    Disconnected,
+    /// The participant came back and plays again.
+    Returned,
+    /// The participant did not come back in time, or left; the AI keeps the seat.
+    Left,
+}
+
+/// `data` of a seat message (`trial` / `seat`): from the next step on, the
+/// seat of `agent` is played by `played_by`. The seat keeps its participant
+/// id, so the log names the person whose seat it is.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeatData {
+    /// Steps taken when the seat changed hands.
+    pub step: u32,
+    pub mission_timer: String,
+    pub elapsed_milliseconds: u64,
+    pub agent: u8,
+    pub participant_id: String,
+    pub played_by: PlayerKind,
+    pub reason: SeatReason,
+}
+
+impl SeatData {
+    pub fn new(
+        step: u32,
+        total_steps: u32,
+        agent: u8,
+        participant_id: impl Into<String>,
+        played_by: PlayerKind,
+        reason: SeatReason,
+    ) -> SeatData {
+        SeatData {
+            step,
+            mission_timer: mission_timer(total_steps, step),
+            elapsed_milliseconds: elapsed_milliseconds(step),
+            agent,
+            participant_id: participant_id.into(),
+            played_by,
+            reason,
+        }
+    }
+}
+
 /// An advisor's chat intervention, as a producer hands it to the recorder.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Intervention {
@@ -753,6 +822,7 @@ impl Message {
             Data::Event(e) => e.step,
             Data::Chat(c) => c.step,
             Data::Intervention(i) => i.created,
+            Data::Seat(s) => s.step,
             Data::TrialStop(t) => t.step,
         }
     }

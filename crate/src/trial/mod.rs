@@ -38,8 +38,8 @@ use crate::grid::{
     victim_code,
 };
 use crate::log::{
-    ChatData, Intervention, InterventionData, Message, PlayerKind, PlayerSpec, RecordError,
-    Recorder, StopReason, VictimCounts,
+    ChatData, Intervention, InterventionData, LateInput, Message, PlayerKind, PlayerSpec,
+    RecordError, Recorder, SeatData, SeatReason, StopReason, VictimCounts,
 };
 use serde::{Deserialize, Serialize};
 
@@ -132,6 +132,13 @@ pub enum TrialError {
     NotHuman { seat: usize },
     #[error("the trial is over")]
     Ended,
+    #[error("seat {seat} is noted late but has no input")]
+    NoInput { seat: usize },
+    #[error("seat {seat} is already played by {seat_kind}")]
+    SameSeat {
+        seat: usize,
+        seat_kind: &'static str,
+    },
 }
 
 /// What one tick produced (for the producer: it names hidden state, so it is
@@ -161,6 +168,9 @@ pub struct Trial {
     seats: [Seat; N_AGENTS],
     players: [PlayerSpec; N_AGENTS],
     team: Option<Team>,
+    /// The planning agents' parameters (for a team made when a seat is
+    /// handed to an agent mid-trial).
+    params: [AgentParams; N_AGENTS],
     random: Option<RandomTeam>,
     queued: [Option<AgentInput>; N_AGENTS],
     recorder: Option<Recorder>,
@@ -206,7 +216,7 @@ impl Trial {
                     p.validate()?;
                 }
             }
-            Some(Team::with_params(&sim, params))
+            Some(Team::with_params(&sim, params.clone()))
         } else {
             None
         };
@@ -239,6 +249,7 @@ impl Trial {
             seats,
             players,
             team,
+            params,
             random,
             queued: [None; N_AGENTS],
             recorder,
@@ -251,6 +262,63 @@ impl Trial {
             last_ms,
             stopped: false,
         })
+    }
+
+    /// Hands seat `seat` to `to` from the next tick on (a person dropped out
+    /// and a planning agent plays for them, or they came back), and logs the
+    /// change. The seat keeps its participant id; a planning agent that takes
+    /// over starts from what it observes from then on.
+    pub fn set_seat(
+        &mut self,
+        seat: usize,
+        to: Seat,
+        reason: SeatReason,
+        now_ms: i64,
+    ) -> Result<(), TrialError> {
+        let current = self.seats.get(seat).ok_or(TrialError::NoSeat { seat })?;
+        if self.stopped {
+            return Err(TrialError::Ended);
+        }
+        let kind = |s: &Seat| match s {
+            Seat::Human { .. } => "a person",
+            Seat::Planner => "a planning agent",
+            Seat::Random => "the random baseline",
+        };
+        if std::mem::discriminant(current) == std::mem::discriminant(&to) {
+            return Err(TrialError::SameSeat {
+                seat,
+                seat_kind: kind(current),
+            });
+        }
+        match &to {
+            Seat::Planner if self.team.is_none() => {
+                self.params[seat].validate()?;
+                self.team = Some(Team::with_params(&self.sim, self.params.clone()));
+            }
+            Seat::Random if self.random.is_none() => {
+                self.random = Some(RandomTeam::new(&self.sim));
+            }
+            _ => {}
+        }
+        let played_by = if to.is_human() {
+            PlayerKind::Human
+        } else {
+            PlayerKind::Ai
+        };
+        self.queued[seat] = None;
+        self.seats[seat] = to;
+        let data = SeatData::new(
+            self.sim.step_count(),
+            self.sim.total_steps(),
+            seat as u8,
+            self.players[seat].participant_id.clone(),
+            played_by,
+            reason,
+        );
+        if let Some(rec) = &self.recorder {
+            self.outbox.push(rec.seat_line(data, now_ms)?);
+        }
+        Ok(())
     }
 
     /// Adds an advisor; it is asked after every following tick.
@@ -316,12 +384,31 @@ impl Trial {
         human: &[Option<AgentInput>; N_AGENTS],
         now_ms: i64,
     ) -> Result<StepReport, TrialError> {
+        self.step_late(human, &[], now_ms)
+    }
+
+    /// [`Trial::step`], where some human inputs were made on an earlier
+    /// frame than the last one (a server's late arrivals); the log's state
+    /// line says which.
+    pub fn step_late(
+        &mut self,
+        human: &[Option<AgentInput>; N_AGENTS],
+        late: &[LateInput],
+        now_ms: i64,
+    ) -> Result<StepReport, TrialError> {
         if self.sim.done() || self.stopped {
             return Err(TrialError::Ended);
         }
         for (i, h) in human.iter().enumerate() {
             if h.is_some() {
                 self.check_seat(i)?;
+            }
+        }
+        for l in late {
+            let seat = usize::from(l.agent);
+            self.check_seat(seat)?;
+            if human[seat].is_none() {
+                return Err(TrialError::NoInput { seat });
             }
         }
         let mut inputs = [AgentInput::default(); N_AGENTS];
@@ -364,7 +451,8 @@ impl Trial {
         }
         let outcome = self.sim.step(&inputs);
         if let Some(rec) = self.recorder.as_mut() {
-            self.outbox.extend(rec.step(&self.sim, &inputs, now_ms)?);
+            self.outbox
+                .extend(rec.step_late(&self.sim, &inputs, late, now_ms)?);
         }
         let interventions = self.advise(&chat, now_ms)?;
         let ended = self.sim.done();

@@ -430,3 +430,100 @@ fn markers_and_their_count_are_hidden_in_a_blackout() {
     }
     assert_eq!(dark, 120 * 4);
 }
+
+/// A seat handed to a planning agent plays (and the log says who played
+/// when); handed back, it is the person's again; late inputs are noted; the
+/// whole log replays.
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn seats_change_hands_and_late_inputs_are_noted() {
+    let seats = [Seat::human("p1"), Seat::human("p2"), Seat::human("p3")];
+    let config = TrialConfig::new(short("saturn-a", 120), 4, seats).logged(spec("handover"));
+    let mut trial = Trial::new(config).unwrap();
+    let mut lines = trial.take_lines();
+    let still = [None; N_AGENTS];
+    for _ in 0..10 {
+        lines.extend(
+            trial
+                .step(&still, clock(trial.step_count() + 1))
+                .unwrap()
+                .lines,
+        );
+    }
+    let at = trial.sim().agents()[1].cell;
+    trial
+        .set_seat(1, Seat::Planner, SeatReason::Disconnected, clock(10))
+        .unwrap();
+    assert!(matches!(
+        trial.set_seat(1, Seat::Planner, SeatReason::Disconnected, 0),
+        Err(TrialError::SameSeat { seat: 1, .. })
+    ));
+    assert!(matches!(
+        trial.queue(1, AgentInput::default()),
+        Err(TrialError::NotHuman { seat: 1 })
+    ));
+    for _ in 0..40 {
+        lines.extend(
+            trial
+                .step(&still, clock(trial.step_count() + 1))
+                .unwrap()
+                .lines,
+        );
+    }
+    assert_ne!(trial.sim().agents()[1].cell, at, "the agent plays the seat");
+    trial
+        .set_seat(1, Seat::human("p2"), SeatReason::Returned, clock(50))
+        .unwrap();
+    let fwd = AgentInput {
+        action: Action::Forward1,
+        marker: None,
+    };
+    let late = [LateInput {
+        agent: 0,
+        made_on: 48,
+    }];
+    assert!(matches!(
+        trial.step_late(&still, &late, 0),
+        Err(TrialError::NoInput { seat: 0 })
+    ));
+    let r = trial
+        .step_late(&[Some(fwd), None, None], &late, clock(51))
+        .unwrap();
+    lines.extend(r.lines);
+    lines.extend(trial.stop(StopReason::Aborted, clock(52)).unwrap());
+
+    let seat_lines: Vec<&SeatData> = lines
+        .iter()
+        .filter_map(|m| match &m.data {
+            crate::log::Data::Seat(s) => Some(s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(seat_lines.len(), 2);
+    assert_eq!(
+        (
+            seat_lines[0].step,
+            seat_lines[0].agent,
+            seat_lines[0].played_by
+        ),
+        (10, 1, PlayerKind::Ai)
+    );
+    assert_eq!(
+        seat_lines[0].participant_id,
+        trial.players()[1].participant_id
+    );
+    assert_eq!(
+        (seat_lines[1].step, seat_lines[1].reason),
+        (50, SeatReason::Returned)
+    );
+    let noted = lines.iter().find_map(|m| match &m.data {
+        crate::log::Data::State(s) if s.step == 51 => Some(s.late.clone()),
+        _ => None,
+    });
+    assert_eq!(noted, Some(late.to_vec()));
+    let text = text(&lines);
+    assert!(text.contains(r#""late":[{"agent":0,"made_on":48}]"#));
+    assert_eq!(text.matches("\"late\"").count(), 1, "omitted when empty");
+    let report = replay(&parse_log(&text).unwrap()).unwrap();
+    assert_eq!(report.steps, 51);
+}
