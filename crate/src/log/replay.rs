@@ -353,13 +353,13 @@ impl Replayer {
                 sim.step(&s.inputs);
                 let mut exp = state_data(sim, &s.inputs);
                 exp.late.clone_from(&s.late);
-                if let Some(what) = state_difference(&sim, s, &exp) {
+                if let Some(what) = state_difference(sim, s, &exp) {
                     return Err(diverge(line, s.step, what));
                 }
                 pending.extend(
                     sim.events()
                         .iter()
-                        .map(|e| event_data(&sim, &start.players, e)),
+                        .map(|e| event_data(sim, &start.players, e)),
                 );
             }
             Data::Event(e) => {
@@ -393,7 +393,7 @@ impl Replayer {
             // Who played a seat does not change what its inputs did.
             Data::Seat(_) => {}
             Data::TrialStop(t) => {
-                let exp = stop_data(&sim, t.reason);
+                let exp = stop_data(sim, t.reason);
                 if t.step != exp.step {
                     return Err(malformed(
                         line,
