@@ -672,3 +672,27 @@ fn a_replayer_follows_a_log_line_by_line() {
     let e = r.finish().unwrap_err();
     assert!(e.to_string().contains("truncated"), "{e}");
 }
+
+/// A log cut short (its producer died) is closed with the stop line of the
+/// state its lines reach, and then replays like any other.
+#[test]
+fn a_cut_log_is_closed_as_interrupted_and_replays() {
+    let (log, sim) = record(GridConfig::default(), 17, 400);
+    let cut = &log[..log.len() - 1];
+    let mut r = Replayer::new(&cut[0]).unwrap();
+    for m in &cut[1..] {
+        r.push(m).unwrap();
+    }
+    let stop = r.stop_line(StopReason::Interrupted, T0 + 99_000).unwrap();
+    r.push(&stop).unwrap();
+    let report = r.finish().unwrap();
+    assert_eq!(report.reason, StopReason::Interrupted);
+    assert_eq!(
+        (report.steps, report.state_hash),
+        (sim.step_count(), sim.state_hash())
+    );
+    let mut closed = cut.to_vec();
+    closed.push(stop);
+    let again = replay(&parse_log(&to_log(&closed)).unwrap()).unwrap();
+    assert_eq!(again.reason, StopReason::Interrupted);
+}

@@ -198,7 +198,7 @@ pub(super) fn event_data(sim: &GridSim, players: &[Player; N_AGENTS], e: &Event)
     }
 }
 
-fn message(trial_id: &str, source: &str, unix_ms: i64, data: Data) -> Message {
+pub(super) fn message(trial_id: &str, source: &str, unix_ms: i64, data: Data) -> Message {
     Message {
         header: Header {
             timestamp: format_timestamp(unix_ms),

@@ -1,6 +1,6 @@
 //! [`replay()`]: re-simulating a log and checking every step against it.
 
-use super::recorder::{event_data, players_of, state_data, stop_data};
+use super::recorder::{event_data, message, players_of, state_data, stop_data};
 use super::schema::{
     ChatData, Data, EventData, FORMAT, InterventionData, Message, StateData, StopReason,
     TrialStart, TrialStop, VictimCounts, hash_hex,
@@ -133,6 +133,7 @@ pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
 pub struct Replayer {
     start: TrialStart,
     trial_id: String,
+    source: String,
     sim: GridSim,
     /// Lines taken, the trial start included.
     lines: usize,
@@ -237,6 +238,7 @@ impl Replayer {
         Ok(Replayer {
             start: (**start).clone(),
             trial_id: first.msg.trial_id.clone(),
+            source: first.msg.source.clone(),
             sim,
             lines: 1,
             pending: VecDeque::new(),
@@ -446,6 +448,32 @@ impl Replayer {
             }
         }
         Ok(())
+    }
+
+    /// The trial-stop line that closes a log cut short after the lines so far
+    /// (a producer that died mid-trial), with the state those lines reach;
+    /// push it to finish the replay.
+    pub fn stop_line(&self, reason: StopReason, unix_ms: i64) -> Result<Message, ReplayError> {
+        if self.stop.is_some() {
+            return Err(ReplayError::Malformed {
+                line: self.lines,
+                message: "the log has a trial stop already".to_string(),
+            });
+        }
+        if let Some(e) = self.pending.front() {
+            return Err(ReplayError::Divergence {
+                line: self.lines,
+                step: self.sim.step_count(),
+                what: format!(
+                    "the replay produced {} {} that the log does not record",
+                    e.detail.sub_type(),
+                    json(e)
+                ),
+            });
+        }
+        let source = self.source.as_str();
+        let data = Data::TrialStop(stop_data(&self.sim, reason));
+        Ok(message(&self.trial_id, source, unix_ms, data))
     }
 
     /// The report of a log that ended with its trial stop.

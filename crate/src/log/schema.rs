@@ -229,6 +229,10 @@ pub enum StopReason {
     Completed,
     /// Stopped before the end (players left, a tool was interrupted).
     Aborted,
+    /// The producer died during the trial (a server killed mid-mission); the
+    /// line was written when it restarted, and the log ends at the last step
+    /// written before.
+    Interrupted,
 }
 
 /// Victims per type.
