@@ -307,6 +307,32 @@ impl Trial {
         };
         self.queued[seat] = None;
         self.seats[seat] = to;
+        self.record_seat(seat, played_by, reason, now_ms)
+    }
+
+    /// Logs that the participant of seat `seat`, which an AI plays, will not
+    /// come back (reason `left`); the seat stays with the AI.
+    pub fn seat_left(&mut self, seat: usize, now_ms: i64) -> Result<(), TrialError> {
+        let current = self.seats.get(seat).ok_or(TrialError::NoSeat { seat })?;
+        if current.is_human() {
+            return Err(TrialError::SameSeat {
+                seat,
+                seat_kind: "a person",
+            });
+        }
+        if self.stopped {
+            return Err(TrialError::Ended);
+        }
+        self.record_seat(seat, PlayerKind::Ai, SeatReason::Left, now_ms)
+    }
+
+    fn record_seat(
+        &mut self,
+        seat: usize,
+        played_by: PlayerKind,
+        reason: SeatReason,
+        now_ms: i64,
+    ) -> Result<(), TrialError> {
         let data = SeatData::new(
             self.sim.step_count(),
             self.sim.total_steps(),

@@ -490,6 +490,14 @@ fn seats_change_hands_and_late_inputs_are_noted() {
         .step_late(&[Some(fwd), None, None], &late, clock(51))
         .unwrap();
     lines.extend(r.lines);
+    assert!(matches!(
+        trial.seat_left(1, 0),
+        Err(TrialError::SameSeat { seat: 1, .. })
+    ));
+    trial
+        .set_seat(2, Seat::Planner, SeatReason::Disconnected, clock(51))
+        .unwrap();
+    trial.seat_left(2, clock(51)).unwrap();
     lines.extend(trial.stop(StopReason::Aborted, clock(52)).unwrap());
 
     let seat_lines: Vec<&SeatData> = lines
@@ -499,7 +507,11 @@ fn seats_change_hands_and_late_inputs_are_noted() {
             _ => None,
         })
         .collect();
-    assert_eq!(seat_lines.len(), 2);
+    assert_eq!(seat_lines.len(), 4);
+    assert_eq!(
+        (seat_lines[3].agent, seat_lines[3].reason),
+        (2, SeatReason::Left)
+    );
     assert_eq!(
         (
             seat_lines[0].step,
