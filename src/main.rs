@@ -36,13 +36,15 @@ enum Command {
         #[command(subcommand)]
         command: cmd::bench::BenchCommand,
     },
-    /// Serve the browser client (index.html, static/) over HTTP on 127.0.0.1.
+    /// The trial server: the page, remote play for teams of three (WebSocket
+    /// /ws, ad-hoc teams at /play?team=CODE), session logs under --data.
     Serve(cmd::serve::ServeArgs),
     /// Synthetic sessions played by the faux-human planning agents (one log
     /// per episode), or with --eval the agents' quality table.
     Generate(cmd::generate::GenerateArgs),
     /// Re-simulate a session log and check it reproduces its final state
-    /// (exit 1: unreadable or malformed, 2: divergence).
+    /// (exit 1: unreadable or malformed, 2: divergence); --serve then opens
+    /// it in the browser's watch view.
     Replay(cmd::replay::ReplayArgs),
 }
 
@@ -53,7 +55,7 @@ fn main() {
         Command::Bench { command } => cmd::bench::run(command),
         Command::Serve(args) => cmd::serve::run(&args),
         Command::Generate(args) => cmd::generate::run(&args),
-        Command::Replay(args) => match cmd::replay::run(&args.log) {
+        Command::Replay(args) => match cmd::replay::main(&args) {
             0 => Ok(()),
             code => std::process::exit(code),
         },

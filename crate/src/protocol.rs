@@ -8,8 +8,8 @@
 //! sent is exactly what the information boundary allows them to know.
 //!
 //! Versioning: [`PROTOCOL_VERSION`] changes whenever a message changes
-//! shape. A client's first message is [`ClientMsg::Hello`], whose
-//! `protocol` field keeps its name and meaning in every version, so a server
+//! shape. A client's first message is [`ClientMsg::Hello`] (or
+//! [`ClientMsg::Watch`]), whose `protocol` field keeps its name and meaning in every version, so a server
 //! can always read it (with [`peek_protocol`] even when the rest of the
 //! message does not parse) and answer a mismatch with
 //! [`ErrorCode::VersionMismatch`] instead of hanging.
@@ -440,8 +440,8 @@ impl FrameDelta {
     }
 }
 
-/// The `protocol` of a hello message, read even when the rest of it does not
-/// parse in this version (`None`: not a hello message at all).
+/// The `protocol` of a first message (hello or watch), read even when the
+/// rest of it does not parse in this version (`None`: not a first message).
 pub fn peek_protocol(text: &str) -> Option<u32> {
     #[derive(Deserialize)]
     struct Peek {
@@ -453,7 +453,7 @@ pub fn peek_protocol(text: &str) -> Option<u32> {
         return None;
     }
     let p: Peek = serde_json::from_str(text).ok()?;
-    (p.kind == "hello").then_some(p.protocol)
+    (p.kind == "hello" || p.kind == "watch").then_some(p.protocol)
 }
 
 #[cfg(test)]
@@ -801,6 +801,10 @@ mod tests {
         .encode();
         assert_eq!(peek_protocol(&now), Some(PROTOCOL_VERSION));
         assert_eq!(peek_protocol(r#"{"type":"start"}"#), None);
+        assert_eq!(
+            peek_protocol(r#"{"type":"watch","protocol":1,"session":7}"#),
+            Some(1)
+        );
         assert_eq!(peek_protocol("[]"), None);
     }
 

@@ -33,6 +33,9 @@ pub enum BenchCommand {
     /// Browser client in headless Chromium: gzipped first load, first frame,
     /// median CPU time per frame in each page mode (runs scripts/bench-web.sh).
     Web(BenchWebArgs),
+    /// Trial server: N bot teams (three WebSocket clients each) over
+    /// loopback for a bounded time; tick lateness and bytes per client.
+    Serve(BenchServeArgs),
 }
 
 pub fn run(cmd: BenchCommand) -> Result<()> {
@@ -40,7 +43,56 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         BenchCommand::Graph(args) => graph_cli(&args),
         BenchCommand::Grid(args) => grid_cli(&args),
         BenchCommand::Web(args) => web(&args),
+        BenchCommand::Serve(args) => serve(&args),
     }
+}
+
+/// `usar bench serve` arguments.
+#[derive(Args, Debug)]
+pub struct BenchServeArgs {
+    /// Bot teams (each three connections).
+    #[arg(long, default_value_t = 100)]
+    pub teams: usize,
+    /// Seconds measured, after the warm-up.
+    #[arg(long, default_value_t = 20)]
+    pub secs: u64,
+    /// Seconds for every team to connect and start before measuring.
+    #[arg(long, default_value_t = 5)]
+    pub warmup: u64,
+    #[arg(long, default_value = "saturn-a")]
+    pub mission: String,
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn serve(args: &BenchServeArgs) -> Result<()> {
+    anyhow::ensure!(args.teams > 0, "--teams must be at least 1");
+    anyhow::ensure!(args.secs > 0 && args.secs <= 600, "--secs must be 1 to 600");
+    let r = usar_server::bench::run(&usar_server::bench::BenchConfig {
+        teams: args.teams,
+        secs: args.secs,
+        warmup_secs: args.warmup.min(120),
+        mission: args.mission.clone(),
+        data: None,
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "{} teams ({} connections, {} sessions running), {} ticks in {:.1} s ({:.2} per session per s): tick lateness p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms; {:.0} B per client per s",
+            r.teams,
+            r.connections,
+            r.sessions_running,
+            r.ticks,
+            r.measured_secs,
+            r.ticks_per_session_per_sec,
+            r.p50_tick_lateness_ms,
+            r.p99_tick_lateness_ms,
+            r.max_tick_lateness_ms,
+            r.bytes_per_client_per_sec
+        );
+    }
+    Ok(())
 }
 
 /// `usar bench grid` arguments.

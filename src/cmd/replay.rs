@@ -15,6 +15,40 @@ pub const EXIT_DIVERGENCE: i32 = 2;
 pub struct ReplayArgs {
     /// The session log (JSON Lines, docs/session-log.md).
     pub log: PathBuf,
+    /// After checking it, open the log in the browser's watch view (play,
+    /// pause, seek): serves the page and the log, prints the URL.
+    #[arg(long)]
+    pub serve: bool,
+    /// Address for --serve.
+    #[arg(long, default_value = "127.0.0.1:8081")]
+    pub addr: std::net::SocketAddr,
+    /// Directory of the page, for --serve.
+    #[arg(long, default_value = ".")]
+    pub dir: PathBuf,
+}
+
+/// Runs the command; the exit status.
+pub fn main(args: &ReplayArgs) -> i32 {
+    let code = run(&args.log);
+    if code != 0 || !args.serve {
+        return code;
+    }
+    let serve = || -> anyhow::Result<()> {
+        let data = std::env::temp_dir().join("usar-replay-serve");
+        let mut config = usar_server::Config::new(args.addr, data);
+        config.static_dir = Some(super::serve::static_dir(&args.dir)?);
+        config.replay_log = Some(args.log.clone());
+        super::serve::serve(config, |addr| {
+            println!("watch the replay at http://{addr}/index.html?mode=watch&log=/api/log");
+        })
+    };
+    match serve() {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            EXIT_MALFORMED
+        }
+    }
 }
 
 /// The one-line summary printed on success.

@@ -1,0 +1,1037 @@
+//! One team's session: the lobby, then one `Trial` ticking at 4 Hz (times
+//! the team's speed), in one task that owns everything about it.
+//!
+//! Seats: a person holds a seat from their hello until they leave; a lost
+//! connection keeps the seat for the grace period while a planning agent
+//! plays it (logged), and a hello with the seat's resume token takes it
+//! back mid-mission (the participant gets what they had seen, then a whole
+//! frame). After the grace period the agent keeps the seat. Free seats are
+//! played by planning agents from the start.
+//!
+//! Inputs are tagged with the step of the frame they were made on; each
+//! tick takes the oldest queued input of every person; one made on an
+//! earlier frame than the last is applied now and logged as late.
+
+use crate::Shared;
+use crate::store::LogFile;
+use axum::extract::ws::Message;
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, oneshot};
+use tokio::time::{Interval, MissedTickBehavior};
+use usar_core::catalog::Catalog;
+use usar_core::grid::layout::{OBJECT, STATE};
+use usar_core::grid::{AgentInput, GridConfig, N_AGENTS};
+use usar_core::log::{LateInput, Message as LogLine, SeatReason, StopReason, VictimCounts};
+use usar_core::protocol::{
+    ClientMsg, ErrorCode, FrameDelta, MAX_MESSAGE_BYTES, PROTOCOL_VERSION, QuickChatOption,
+    SeatInfo, ServerMsg, TeamOptions,
+};
+use usar_core::role::Role;
+use usar_core::trial::{LogSpec, PlayerFrame, Seat, Trial, TrialConfig};
+
+/// Events a session's inbox holds before senders wait (or, for inputs, are
+/// told the session is busy).
+pub const INBOX: usize = 256;
+/// Inputs a person may have queued (two seconds of play).
+const MAX_QUEUED: usize = 8;
+/// Longest display name, in characters.
+const MAX_NAME: usize = 40;
+/// A lobby nobody is connected to closes after this.
+const EMPTY_LOBBY: Duration = Duration::from_secs(300);
+/// Cells per recall message (each about a dozen bytes of JSON).
+const RECALL_CHUNK: usize = 3000;
+
+/// A connection as a session sees it: its id and its outbox.
+#[derive(Clone, Debug)]
+pub struct Conn {
+    pub id: u64,
+    pub tx: mpsc::Sender<Message>,
+}
+
+/// What connections tell their session.
+#[derive(Debug)]
+pub enum Event {
+    /// A hello: take a seat, or take one back with `resume`. The reply is
+    /// the seat, or `None` when refused (the reason went to the outbox).
+    Join {
+        conn: Conn,
+        name: String,
+        role: Option<Role>,
+        resume: Option<String>,
+        reply: oneshot::Sender<Option<u8>>,
+    },
+    /// A message from connection `conn` (the session knows its seat).
+    Msg {
+        conn: u64,
+        msg: ClientMsg,
+    },
+    /// Connection `conn` closed.
+    Gone {
+        conn: u64,
+    },
+    Watch {
+        conn: Conn,
+    },
+    Unwatch {
+        conn: u64,
+    },
+}
+
+/// How to reach a session, and what it says about itself.
+#[derive(Clone, Debug)]
+pub struct Handle {
+    pub id: String,
+    pub team: String,
+    pub tx: mpsc::Sender<Event>,
+    status: Arc<Mutex<Status>>,
+}
+
+/// A session as `/api/sessions` lists it.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Status {
+    pub session: String,
+    pub team: String,
+    pub mission: String,
+    /// `lobby`, `running` or `ended`.
+    pub state: &'static str,
+    pub step: u32,
+    pub score: u32,
+    /// People holding a seat, and of those, connected now.
+    pub people: u32,
+    pub connected: u32,
+}
+
+impl Handle {
+    pub fn new(team: String, id: String, mission: String, tx: mpsc::Sender<Event>) -> Handle {
+        let status = Status {
+            session: id.clone(),
+            team: team.clone(),
+            mission,
+            state: "lobby",
+            step: 0,
+            score: 0,
+            people: 0,
+            connected: 0,
+        };
+        Handle {
+            id,
+            team,
+            tx,
+            status: Arc::new(Mutex::new(status)),
+        }
+    }
+}
+
+pub fn statuses(shared: &Shared) -> Vec<Status> {
+    let reg = shared.registry.lock().expect("registry lock");
+    reg.ids
+        .values()
+        .map(|h| h.status.lock().expect("status lock").clone())
+        .collect()
+}
+
+/// The trial a team asked for (checked when the session is made).
+#[derive(Clone, Debug)]
+pub struct Setup {
+    pub mission: String,
+    pub seed: u64,
+    pub speed: u32,
+    pub grid: GridConfig,
+}
+
+impl Setup {
+    pub fn from_options(o: Option<&TeamOptions>, max_speed: u32) -> Result<Setup, String> {
+        let d = TeamOptions::default();
+        let o = o.unwrap_or(&d);
+        let mission = o.mission.clone().unwrap_or_else(|| "saturn-a".to_string());
+        Catalog::shared()
+            .mission(&mission)
+            .map_err(|e| e.to_string())?;
+        let speed = o.speed.unwrap_or(1);
+        if speed == 0 || speed > max_speed {
+            return Err(format!(
+                "speed {speed} is not allowed here (1 to {max_speed})"
+            ));
+        }
+        if o.mission_steps.is_some_and(|s| s == 0 || s > 3600) {
+            return Err("mission_steps must be 1 to 3600".to_string());
+        }
+        let grid = GridConfig {
+            mission: mission.clone(),
+            planning: o.planning.unwrap_or(true),
+            mission_steps: o.mission_steps,
+            ..GridConfig::default()
+        };
+        grid.validate().map_err(|e| e.to_string())?;
+        let seed = o.seed.unwrap_or_else(|| {
+            let mut b = [0u8; 8];
+            getrandom::fill(&mut b).expect("the operating system's random source");
+            // Seeds stay below 2^53 so JavaScript reads them exactly.
+            u64::from_le_bytes(b) >> 11
+        });
+        Ok(Setup {
+            mission,
+            seed,
+            speed,
+            grid,
+        })
+    }
+}
+
+/// A person holding a seat.
+#[derive(Debug)]
+struct Occupant {
+    name: String,
+    /// The participant id in the log (the name, made unique in the team).
+    pid: String,
+    token: String,
+    conn: Option<Conn>,
+    /// When the connection was lost.
+    away_since: Option<Instant>,
+    /// The grace period ran out (or they left): the AI keeps the seat.
+    gone: bool,
+    /// The last frame sent on the current connection (deltas are from it).
+    last: Option<PlayerFrame>,
+    /// Object and state of every cell when last shown to them (0: never).
+    recall: Vec<[u8; 2]>,
+    queue: VecDeque<(AgentInput, u32)>,
+}
+
+struct Session {
+    shared: Arc<Shared>,
+    handle: Handle,
+    setup: Setup,
+    seats: [Option<Occupant>; N_AGENTS],
+    trial: Option<Trial>,
+    log: Option<LogFile>,
+    spectators: Vec<Conn>,
+    ended: Option<ServerMsg>,
+    ended_at: Option<Instant>,
+    empty_since: Option<Instant>,
+    frame: PlayerFrame,
+    /// The session cannot go on (its log cannot be written).
+    broken: bool,
+}
+
+pub async fn run(shared: Arc<Shared>, handle: Handle, setup: Setup, mut rx: mpsc::Receiver<Event>) {
+    let mut s = Session {
+        shared,
+        handle,
+        setup,
+        seats: Default::default(),
+        trial: None,
+        log: None,
+        spectators: Vec::new(),
+        ended: None,
+        ended_at: None,
+        empty_since: Some(Instant::now()),
+        frame: PlayerFrame::default(),
+        broken: false,
+    };
+    let mut ticker: Option<Interval> = None;
+    let mut house = tokio::time::interval(Duration::from_millis(500));
+    loop {
+        tokio::select! {
+            ev = rx.recv() => match ev {
+                Some(ev) => s.handle(ev, &mut ticker),
+                None => break,
+            },
+            due = next_tick(&mut ticker) => {
+                s.tick(due.into_std());
+                if s.ended.is_some() {
+                    ticker = None;
+                }
+            }
+            _ = house.tick() => {
+                s.housekeeping();
+                if s.should_close() {
+                    break;
+                }
+            }
+        }
+        if s.broken {
+            break;
+        }
+    }
+    s.close();
+}
+
+async fn next_tick(t: &mut Option<Interval>) -> tokio::time::Instant {
+    match t {
+        Some(t) => t.tick().await,
+        None => std::future::pending().await,
+    }
+}
+
+fn text(msg: &ServerMsg) -> Message {
+    Message::Text(msg.encode().into())
+}
+
+impl Session {
+    fn now_ms(&self) -> i64 {
+        crate::unix_ms()
+    }
+
+    /// Sends to one connection; a connection that cannot keep up is dropped
+    /// (its writer ends when its outbox is gone).
+    fn send(&self, conn: &Conn, msg: Message) -> bool {
+        conn.tx.try_send(msg).is_ok()
+    }
+
+    fn handle(&mut self, ev: Event, ticker: &mut Option<Interval>) {
+        match ev {
+            Event::Join {
+                conn,
+                name,
+                role,
+                resume,
+                reply,
+            } => {
+                let seat = match resume {
+                    Some(token) => self.resume(&conn, &token),
+                    None => self.join(&conn, &name, role),
+                };
+                if let Err((code, message)) = &seat {
+                    self.shared.stats.refused();
+                    let m = ServerMsg::Error {
+                        code: *code,
+                        message: message.clone(),
+                    };
+                    self.send(&conn, text(&m));
+                }
+                let _ = reply.send(seat.as_ref().ok().copied());
+                if let Ok(seat) = seat {
+                    self.welcomed(seat, ticker);
+                }
+            }
+            Event::Msg { conn, msg } => self.message(conn, msg, ticker),
+            Event::Gone { conn } => self.gone(conn, false),
+            Event::Watch { conn } => self.watch(conn),
+            Event::Unwatch { conn } => self.spectators.retain(|c| c.id != conn),
+        }
+    }
+
+    fn lobby_open(&self) -> bool {
+        self.trial.is_none() && self.ended.is_none()
+    }
+
+    fn join(
+        &mut self,
+        conn: &Conn,
+        name: &str,
+        role: Option<Role>,
+    ) -> Result<u8, (ErrorCode, String)> {
+        if self.ended.is_some() {
+            return Err((ErrorCode::Ended, "this team's mission is over".into()));
+        }
+        if self.trial.is_some() {
+            return Err((
+                ErrorCode::TeamFull,
+                "this team's mission has already started".into(),
+            ));
+        }
+        let free: Vec<usize> = (0..N_AGENTS).filter(|&i| self.seats[i].is_none()).collect();
+        let seat = match role {
+            Some(r) => {
+                let i = self
+                    .setup
+                    .grid
+                    .roles
+                    .iter()
+                    .position(|&x| x == r)
+                    .unwrap_or(0);
+                if !free.contains(&i) {
+                    return Err((
+                        ErrorCode::RoleTaken,
+                        format!("the {} seat is taken", r.name()),
+                    ));
+                }
+                i
+            }
+            None => *free.first().ok_or((
+                ErrorCode::TeamFull,
+                "this team is full (three people are in it)".to_string(),
+            ))?,
+        };
+        let name = clean_name(name);
+        let pid = self.unique_pid(&name);
+        let cells = Catalog::shared()
+            .plan(&self.setup.mission, &self.setup.grid.region)
+            .map_or(0, |p| p.building.len());
+        self.seats[seat] = Some(Occupant {
+            name,
+            pid,
+            token: crate::new_token(),
+            conn: Some(conn.clone()),
+            away_since: None,
+            gone: false,
+            last: None,
+            recall: vec![[0, 0]; cells],
+            queue: VecDeque::new(),
+        });
+        Ok(seat as u8)
+    }
+
+    fn unique_pid(&self, name: &str) -> String {
+        let taken = |p: &str| {
+            self.seats.iter().flatten().any(|o| o.pid == p)
+                || self
+                    .setup
+                    .grid
+                    .roles
+                    .iter()
+                    .enumerate()
+                    .any(|(i, r)| format!("{}-{i}", r.name()) == p)
+        };
+        let mut pid = name.to_string();
+        let mut k = 2;
+        while taken(&pid) {
+            pid = format!("{name} ({k})");
+            k += 1;
+        }
+        pid
+    }
+
+    fn resume(&mut self, conn: &Conn, token: &str) -> Result<u8, (ErrorCode, String)> {
+        let seat = self
+            .seats
+            .iter()
+            .position(|o| o.as_ref().is_some_and(|o| o.token == token))
+            .ok_or((
+                ErrorCode::BadResume,
+                "this resume token is not valid for this team".to_string(),
+            ))?;
+        let occ = self.seats[seat].as_mut().expect("found");
+        if occ.gone {
+            return Err((
+                ErrorCode::BadResume,
+                "you were away longer than the grace period; an AI teammate keeps your seat".into(),
+            ));
+        }
+        if self.ended.is_some() {
+            return Err((ErrorCode::Ended, "this team's mission is over".into()));
+        }
+        if occ.conn.is_some() {
+            return Err((
+                ErrorCode::RoleTaken,
+                "your seat is open in another tab or window; close it first".into(),
+            ));
+        }
+        occ.conn = Some(conn.clone());
+        occ.away_since = None;
+        occ.last = None;
+        if let Some(trial) = self.trial.as_mut()
+            && !trial.seats()[seat].is_human()
+        {
+            let now = crate::unix_ms();
+            let to = Seat::human(occ.pid.clone());
+            if let Err(e) = trial.set_seat(seat, to, SeatReason::Returned, now) {
+                return Err((ErrorCode::Ended, e.to_string()));
+            }
+            self.write_pending();
+        }
+        Ok(seat as u8)
+    }
+
+    /// Tells a new (or returning) person where they are.
+    fn welcomed(&mut self, seat: u8, ticker: &mut Option<Interval>) {
+        let i = usize::from(seat);
+        let occ = self.seats[i].as_ref().expect("a welcomed seat is held");
+        let conn = occ.conn.clone().expect("a welcomed seat is connected");
+        let welcome = ServerMsg::Welcome {
+            protocol: PROTOCOL_VERSION,
+            team: self.handle.team.clone(),
+            seat,
+            role: self.setup.grid.roles[i],
+            resume: occ.token.clone(),
+            mission: self.setup.mission.clone(),
+            speed: self.setup.speed,
+            quick_chat: quick_chat(),
+        };
+        self.send(&conn, text(&welcome));
+        if self.trial.is_some() {
+            let cells: Vec<(u32, [u8; 2])> = occ
+                .recall
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| **r != [0, 0])
+                .map(|(c, r)| (c as u32, *r))
+                .collect();
+            for chunk in cells.chunks(RECALL_CHUNK) {
+                let m = ServerMsg::Recall {
+                    cells: chunk.to_vec(),
+                };
+                self.send(&conn, text(&m));
+            }
+            self.send_frame(i);
+        }
+        self.empty_since = None;
+        self.broadcast_lobby();
+        // The third person starts the mission.
+        if self.lobby_open() && self.seats.iter().all(|o| o.is_some()) {
+            self.start(ticker);
+        }
+    }
+
+    /// The seat connection `conn` holds.
+    fn seat_of(&self, conn: u64) -> Option<usize> {
+        self.seats.iter().position(|o| {
+            o.as_ref()
+                .is_some_and(|o| o.conn.as_ref().is_some_and(|c| c.id == conn))
+        })
+    }
+
+    fn message(&mut self, conn: u64, msg: ClientMsg, ticker: &mut Option<Interval>) {
+        // A connection that no longer holds a seat has nothing to say.
+        let Some(i) = self.seat_of(conn) else {
+            return;
+        };
+        let occ = self.seats[i].as_mut().expect("seat_of found it");
+        let c = occ.conn.clone().expect("seat_of found it connected");
+        let refuse = |s: &Session, code: ErrorCode, message: &str| {
+            s.shared.stats.refused();
+            let m = ServerMsg::Error {
+                code,
+                message: message.to_string(),
+            };
+            s.send(&c, text(&m));
+        };
+        match msg {
+            ClientMsg::Role { role } => {
+                if !self.lobby_open() {
+                    return refuse(
+                        self,
+                        ErrorCode::BadMessage,
+                        "seats are fixed once the mission starts",
+                    );
+                }
+                let Some(j) = self.setup.grid.roles.iter().position(|&r| r == role) else {
+                    return refuse(self, ErrorCode::BadMessage, "this mission has no such role");
+                };
+                if j == i {
+                    return;
+                }
+                if self.seats[j].is_some() {
+                    return refuse(
+                        self,
+                        ErrorCode::RoleTaken,
+                        &format!("the {} seat is taken", role.name()),
+                    );
+                }
+                self.seats[j] = self.seats[i].take();
+                let m = ServerMsg::Welcome {
+                    protocol: PROTOCOL_VERSION,
+                    team: self.handle.team.clone(),
+                    seat: j as u8,
+                    role,
+                    resume: self.seats[j].as_ref().expect("moved").token.clone(),
+                    mission: self.setup.mission.clone(),
+                    speed: self.setup.speed,
+                    quick_chat: quick_chat(),
+                };
+                self.send(&c, text(&m));
+                self.broadcast_lobby();
+            }
+            ClientMsg::Start => {
+                if self.lobby_open() {
+                    self.start(ticker);
+                }
+            }
+            ClientMsg::Input { tick, input } => {
+                let Some(trial) = &self.trial else {
+                    return refuse(self, ErrorCode::BadMessage, "the mission has not started");
+                };
+                if self.ended.is_some() {
+                    return refuse(self, ErrorCode::Ended, "the mission is over");
+                }
+                if tick > trial.step_count() {
+                    return refuse(
+                        self,
+                        ErrorCode::BadMessage,
+                        &format!(
+                            "input for step {tick}, but the mission is at step {}",
+                            trial.step_count()
+                        ),
+                    );
+                }
+                if occ.queue.len() >= MAX_QUEUED {
+                    return refuse(
+                        self,
+                        ErrorCode::Flooding,
+                        "inputs arrive faster than the mission runs; dropped",
+                    );
+                }
+                occ.queue.push_back((input, tick));
+            }
+            ClientMsg::Chat { text: line, to } => {
+                let Some(trial) = self.trial.as_mut() else {
+                    return refuse(
+                        self,
+                        ErrorCode::BadMessage,
+                        "chat opens when the mission starts",
+                    );
+                };
+                if self.ended.is_some() {
+                    return refuse(self, ErrorCode::Ended, "the mission is over");
+                }
+                let roles = self.setup.grid.roles;
+                let to: Vec<usize> = to
+                    .iter()
+                    .filter_map(|r| roles.iter().position(|x| x == r))
+                    .collect();
+                let now = crate::unix_ms();
+                if let Err(e) = trial.chat(i, &to, &line, now) {
+                    return refuse(self, ErrorCode::BadMessage, &e.to_string());
+                }
+                self.write_pending();
+            }
+            ClientMsg::Ping { nonce, client_ms } => {
+                let tick = self.trial.as_ref().map_or(0, Trial::step_count);
+                let m = ServerMsg::Pong {
+                    nonce,
+                    client_ms,
+                    tick,
+                };
+                self.send(&c, text(&m));
+            }
+            ClientMsg::Leave => self.gone(conn, true),
+            ClientMsg::Hello { .. } | ClientMsg::Watch { .. } => {}
+        }
+    }
+
+    /// Connection `conn` is gone (or its person left for good).
+    fn gone(&mut self, conn: u64, left: bool) {
+        let Some(i) = self.seat_of(conn) else {
+            return;
+        };
+        let occ = self.seats[i].as_mut().expect("seat_of found it");
+        occ.conn = None;
+        occ.last = None;
+        occ.queue.clear();
+        occ.away_since = Some(Instant::now());
+        let lobby = self.trial.is_none() && self.ended.is_none();
+        if lobby && left {
+            self.seats[i] = None;
+        } else if let Some(trial) = self.trial.as_mut()
+            && self.ended.is_none()
+        {
+            let now = crate::unix_ms();
+            if trial.seats()[i].is_human() {
+                let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+            }
+            if left {
+                occ.gone = true;
+                let _ = trial.seat_left(i, now);
+            }
+            self.write_pending();
+        }
+        self.broadcast_lobby();
+    }
+
+    fn watch(&mut self, conn: Conn) {
+        if let Some(log) = &self.log {
+            match std::fs::read_to_string(log.path())
+                .map_err(|e| e.to_string())
+                .and_then(|t| usar_core::log::parse_log(&t).map_err(|e| e.to_string()))
+            {
+                Ok(lines) => {
+                    for m in log_batches(&lines) {
+                        self.send(&conn, m);
+                    }
+                }
+                Err(e) => {
+                    let m = ServerMsg::Error {
+                        code: ErrorCode::UnknownSession,
+                        message: format!("the session's log cannot be read: {e}"),
+                    };
+                    self.send(&conn, text(&m));
+                    return;
+                }
+            }
+        }
+        if let Some(end) = &self.ended {
+            self.send(&conn, text(end));
+        }
+        self.spectators.push(conn);
+    }
+
+    fn start(&mut self, ticker: &mut Option<Interval>) {
+        let seats: [Seat; N_AGENTS] = std::array::from_fn(|i| match &self.seats[i] {
+            Some(o) => Seat::human(o.pid.clone()),
+            None => Seat::Planner,
+        });
+        let now = self.now_ms();
+        let spec = LogSpec {
+            trial_id: self.handle.id.clone(),
+            source: "usar-server".to_string(),
+            start_unix_ms: now,
+        };
+        let config = TrialConfig::new(self.setup.grid.clone(), self.setup.seed, seats).logged(spec);
+        let mut trial = match Trial::new(config) {
+            Ok(t) => t,
+            Err(e) => return self.fail(&format!("the trial cannot start: {e}")),
+        };
+        let log = match self.shared.store.create(&self.handle.id) {
+            Ok(l) => l,
+            Err(e) => return self.fail(&format!("the session log cannot be written: {e:#}")),
+        };
+        // People who dropped out in the lobby start with an AI in their seat.
+        for (i, o) in self.seats.iter().enumerate() {
+            if let Some(o) = o
+                && o.conn.is_none()
+            {
+                let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+            }
+        }
+        self.trial = Some(trial);
+        self.log = Some(log);
+        self.write_pending();
+        self.shared.stats.session_started();
+        if self.shared.config.verbose {
+            println!(
+                "session {} (team {}, {}) started: watch at /index.html?mode=watch&session={}",
+                self.handle.id, self.handle.team, self.setup.mission, self.handle.id
+            );
+        }
+        let period = Duration::from_micros(250_000 / u64::from(self.setup.speed));
+        let mut t = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
+        t.set_missed_tick_behavior(MissedTickBehavior::Burst);
+        *ticker = Some(t);
+        for i in 0..N_AGENTS {
+            self.send_frame(i);
+        }
+        self.broadcast_lobby();
+    }
+
+    /// Something the server itself cannot do: tell everyone, stop.
+    fn fail(&mut self, why: &str) {
+        eprintln!("session {}: {why}", self.handle.id);
+        let m = ServerMsg::Error {
+            code: ErrorCode::Ended,
+            message: why.to_string(),
+        };
+        for c in self.conns() {
+            self.send(&c, text(&m));
+        }
+        self.broken = true;
+    }
+
+    fn conns(&self) -> Vec<Conn> {
+        self.seats
+            .iter()
+            .flatten()
+            .filter_map(|o| o.conn.clone())
+            .chain(self.spectators.iter().cloned())
+            .collect()
+    }
+
+    /// Writes the lines the trial has made since the last write, and sends
+    /// them to the spectators.
+    fn write_pending(&mut self) {
+        let Some(trial) = self.trial.as_mut() else {
+            return;
+        };
+        let lines = trial.take_lines();
+        self.write(&lines);
+    }
+
+    fn write(&mut self, lines: &[LogLine]) {
+        if lines.is_empty() {
+            return;
+        }
+        if let Some(log) = self.log.as_mut()
+            && let Err(e) = log.append(lines)
+        {
+            let why = format!("the session log cannot be written: {e}");
+            return self.fail(&why);
+        }
+        if !self.spectators.is_empty() {
+            let batches = log_batches(lines);
+            let mut slow = Vec::new();
+            for c in &self.spectators {
+                for m in &batches {
+                    if !self.send(c, m.clone()) {
+                        slow.push(c.id);
+                        break;
+                    }
+                }
+            }
+            self.spectators.retain(|c| !slow.contains(&c.id));
+        }
+    }
+
+    fn tick(&mut self, due: Instant) {
+        self.shared
+            .stats
+            .tick(Instant::now().saturating_duration_since(due));
+        let Some(trial) = self.trial.as_mut() else {
+            return;
+        };
+        let step = trial.step_count();
+        let mut human = [None; N_AGENTS];
+        let mut late = Vec::new();
+        for (i, o) in self.seats.iter_mut().enumerate() {
+            let Some(o) = o else { continue };
+            if !trial.seats()[i].is_human() {
+                o.queue.clear();
+                continue;
+            }
+            if let Some((input, made_on)) = o.queue.pop_front() {
+                human[i] = Some(input);
+                if made_on < step {
+                    late.push(LateInput {
+                        agent: i as u8,
+                        made_on,
+                    });
+                }
+            }
+        }
+        let now = crate::unix_ms();
+        let report = match trial.step_late(&human, &late, now) {
+            Ok(r) => r,
+            Err(e) => return self.fail(&format!("the trial stopped: {e}")),
+        };
+        self.write(&report.lines);
+        for i in 0..N_AGENTS {
+            self.send_frame(i);
+        }
+        if report.ended {
+            self.end(StopReason::Completed);
+        } else {
+            self.update_status();
+        }
+    }
+
+    /// Sends seat `i`'s person (if connected) their frame of this tick.
+    fn send_frame(&mut self, i: usize) {
+        let (Some(trial), Some(occ)) = (self.trial.as_mut(), self.seats[i].as_mut()) else {
+            return;
+        };
+        let Some(conn) = occ.conn.clone() else {
+            return;
+        };
+        if trial.frame_into(i, &mut self.frame).is_err() {
+            return;
+        }
+        for (&c, e) in self.frame.obs.cells.iter().zip(&self.frame.obs.contents) {
+            if let Some(r) = occ.recall.get_mut(c as usize) {
+                *r = [e[OBJECT], e[STATE]];
+            }
+        }
+        let msg = match &occ.last {
+            Some(last) => ServerMsg::Delta {
+                delta: Box::new(FrameDelta::between(last, &self.frame)),
+            },
+            None => ServerMsg::Frame {
+                frame: Box::new(self.frame.clone()),
+            },
+        };
+        let encoded = msg.encode();
+        self.shared.stats.sent(0, true);
+        match &mut occ.last {
+            Some(last) => last.clone_from(&self.frame),
+            None => occ.last = Some(self.frame.clone()),
+        }
+        if conn.tx.try_send(Message::Text(encoded.into())).is_err() {
+            // Eight seconds behind: its frames stop and an AI plays the
+            // seat; the page resumes when it catches up.
+            self.gone(conn.id, false);
+        }
+    }
+
+    fn end(&mut self, reason: StopReason) {
+        let Some(trial) = self.trial.as_mut() else {
+            return;
+        };
+        if reason != StopReason::Completed {
+            let now = crate::unix_ms();
+            if let Ok(lines) = trial.stop(reason, now) {
+                self.write(&lines);
+            }
+        }
+        let Some(trial) = self.trial.as_ref() else {
+            return;
+        };
+        let sim = trial.sim();
+        let score = sim.score();
+        let end = ServerMsg::Ended {
+            score,
+            evacuated: VictimCounts::evacuated(sim),
+            reason,
+        };
+        for c in self.conns() {
+            self.send(&c, text(&end));
+        }
+        self.ended = Some(end);
+        self.ended_at = Some(Instant::now());
+        if self.shared.config.verbose {
+            println!(
+                "session {} (team {}) ended: score {}",
+                self.handle.id, self.handle.team, score
+            );
+        }
+        self.update_status();
+        self.broadcast_lobby();
+    }
+
+    fn housekeeping(&mut self) {
+        let grace = self.shared.config.grace;
+        let running = self.trial.is_some() && self.ended.is_none();
+        let mut changed = false;
+        for i in 0..N_AGENTS {
+            let Some(o) = self.seats[i].as_mut() else {
+                continue;
+            };
+            let expired = !o.gone && o.away_since.is_some_and(|t| t.elapsed() >= grace);
+            if !expired {
+                continue;
+            }
+            changed = true;
+            if running {
+                o.gone = true;
+                let trial = self.trial.as_mut().expect("running");
+                let _ = trial.seat_left(i, crate::unix_ms());
+                self.write_pending();
+            } else if self.lobby_open() {
+                self.seats[i] = None;
+            }
+        }
+        // Everybody gone for good: nobody to play for.
+        if running
+            && self.seats.iter().flatten().count() > 0
+            && self.seats.iter().flatten().all(|o| o.gone)
+        {
+            self.end(StopReason::Aborted);
+        }
+        if self.lobby_open() {
+            let anyone = self.seats.iter().flatten().any(|o| o.conn.is_some());
+            if anyone {
+                self.empty_since = None;
+            } else if self.empty_since.is_none() {
+                self.empty_since = Some(Instant::now());
+            }
+        }
+        if changed {
+            self.broadcast_lobby();
+        }
+        self.update_status();
+    }
+
+    fn should_close(&self) -> bool {
+        let linger = self.shared.config.linger;
+        self.ended_at.is_some_and(|t| t.elapsed() >= linger)
+            || (self.lobby_open() && self.empty_since.is_some_and(|t| t.elapsed() >= EMPTY_LOBBY))
+    }
+
+    fn close(&mut self) {
+        if self.ended.is_none()
+            && let Some(trial) = self.trial.as_mut()
+            && let Ok(lines) = trial.stop(StopReason::Aborted, crate::unix_ms())
+        {
+            self.write(&lines);
+        }
+        let mut reg = self.shared.registry.lock().expect("registry lock");
+        if reg
+            .teams
+            .get(&self.handle.team)
+            .is_some_and(|h| h.id == self.handle.id)
+        {
+            reg.teams.remove(&self.handle.team);
+        }
+        reg.ids.remove(&self.handle.id);
+    }
+
+    fn seat_infos(&self) -> Vec<SeatInfo> {
+        (0..N_AGENTS)
+            .map(|i| {
+                let o = self.seats[i].as_ref();
+                let ai = match &self.trial {
+                    Some(t) => !t.seats()[i].is_human(),
+                    None => o.is_none(),
+                };
+                SeatInfo {
+                    role: self.setup.grid.roles[i],
+                    name: o.map(|o| o.name.clone()),
+                    ai,
+                    connected: o.is_some_and(|o| o.conn.is_some()),
+                    ready: o.is_some() && self.trial.is_some(),
+                }
+            })
+            .collect()
+    }
+
+    fn broadcast_lobby(&self) {
+        let m = text(&ServerMsg::Lobby {
+            seats: self.seat_infos(),
+        });
+        for o in self.seats.iter().flatten() {
+            if let Some(c) = &o.conn {
+                self.send(c, m.clone());
+            }
+        }
+    }
+
+    fn update_status(&self) {
+        let mut st = self.handle.status.lock().expect("status lock");
+        st.state = match (&self.trial, &self.ended) {
+            (_, Some(_)) => "ended",
+            (Some(_), None) => "running",
+            (None, None) => "lobby",
+        };
+        if let Some(t) = &self.trial {
+            st.step = t.step_count();
+            st.score = t.score();
+        }
+        st.people = self.seats.iter().flatten().count() as u32;
+        st.connected = self
+            .seats
+            .iter()
+            .flatten()
+            .filter(|o| o.conn.is_some())
+            .count() as u32;
+    }
+}
+
+/// Display names are shown to teammates and logged: printable, trimmed, short.
+fn clean_name(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .filter(|c| !c.is_control())
+        .take(MAX_NAME)
+        .collect();
+    let s = s.trim();
+    if s.is_empty() {
+        "Player".to_string()
+    } else {
+        s.to_string()
+    }
+}
+
+/// Log lines as `Log` messages, each under the protocol's size limit.
+fn log_batches(lines: &[LogLine]) -> Vec<Message> {
+    let mut out = Vec::new();
+    let mut batch: Vec<LogLine> = Vec::new();
+    let mut size = 0;
+    for l in lines {
+        let n = l.to_line().len() + 1;
+        if !batch.is_empty() && size + n > MAX_MESSAGE_BYTES / 2 {
+            out.push(text(&ServerMsg::Log {
+                lines: std::mem::take(&mut batch),
+            }));
+            size = 0;
+        }
+        size += n;
+        batch.push(l.clone());
+    }
+    if !batch.is_empty() {
+        out.push(text(&ServerMsg::Log { lines: batch }));
+    }
+    out
+}
+
+/// The quick-chat requests the planning agents understand.
+fn quick_chat() -> Vec<QuickChatOption> {
+    Vec::new()
+}
