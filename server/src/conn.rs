@@ -40,10 +40,12 @@ enum Role {
     Spectator { handle: session::Handle },
 }
 
-/// A token bucket.
+/// A token bucket; a team playing `speed` times real time may send that
+/// much faster.
 struct Rate {
     tokens: f64,
     at: Instant,
+    speed: f64,
 }
 
 impl Rate {
@@ -51,7 +53,7 @@ impl Rate {
         let now = Instant::now();
         let dt = now.duration_since(self.at).as_secs_f64();
         self.at = now;
-        self.tokens = (self.tokens + dt * RATE).min(BURST);
+        self.tokens = (self.tokens + dt * RATE * self.speed).min(BURST * self.speed);
         if self.tokens >= 1.0 {
             self.tokens -= 1.0;
             true
@@ -84,6 +86,7 @@ pub async fn serve(socket: WebSocket, shared: Arc<Shared>) {
     let mut rate = Rate {
         tokens: BURST,
         at: Instant::now(),
+        speed: 1.0,
     };
     let mut refused = 0u32;
     let opened = Instant::now();
@@ -136,9 +139,10 @@ pub async fn serve(socket: WebSocket, shared: Arc<Shared>) {
         };
         match outcome {
             Step::Ok => refused = 0,
-            Step::Became(r) => {
+            Step::Became(r, speed) => {
                 refused = 0;
                 role = r;
+                rate.speed = f64::from(speed.max(1));
             }
             Step::Refused(code, message) => {
                 refused += 1;
@@ -173,7 +177,9 @@ pub async fn serve(socket: WebSocket, shared: Arc<Shared>) {
 
 enum Step {
     Ok,
-    Became(Role),
+    /// The connection is now a participant or a spectator (of a team
+    /// playing at this speed).
+    Became(Role, u32),
     Refused(ErrorCode, String),
     /// Refuse and close.
     Close(ErrorCode, String),
@@ -240,7 +246,7 @@ async fn first_message(shared: &Arc<Shared>, conn: &Conn, text: &str) -> Step {
                 return Step::Refused(ErrorCode::Ended, "this team's session is over".into());
             }
             match answer.await {
-                Ok(Some(_)) => Step::Became(Role::Player { handle }),
+                Ok(Some(speed)) => Step::Became(Role::Player { handle }, speed),
                 // The session sent the reason.
                 Ok(None) | Err(_) => Step::Ok,
             }
@@ -263,7 +269,7 @@ async fn first_message(shared: &Arc<Shared>, conn: &Conn, text: &str) -> Step {
             if handle.tx.send(watch).await.is_err() {
                 return Step::Refused(ErrorCode::UnknownSession, "the session is over".into());
             }
-            Step::Became(Role::Spectator { handle })
+            Step::Became(Role::Spectator { handle }, 1)
         }
         ClientMsg::Ping { nonce, client_ms } => {
             let pong = ServerMsg::Pong {

@@ -54,13 +54,13 @@ pub struct Conn {
 #[derive(Debug)]
 pub enum Event {
     /// A hello: take a seat, or take one back with `resume`. The reply is
-    /// the seat, or `None` when refused (the reason went to the outbox).
+    /// the team's speed, or `None` when refused (the reason went to the outbox).
     Join {
         conn: Conn,
         name: String,
         role: Option<Role>,
         resume: Option<String>,
-        reply: oneshot::Sender<Option<u8>>,
+        reply: oneshot::Sender<Option<u32>>,
     },
     /// A message from connection `conn` (the session knows its seat).
     Msg {
@@ -301,7 +301,7 @@ impl Session {
                     };
                     self.send(&conn, text(&m));
                 }
-                let _ = reply.send(seat.as_ref().ok().copied());
+                let _ = reply.send(seat.is_ok().then_some(self.setup.speed));
                 if let Ok(seat) = seat {
                     self.welcomed(seat, ticker);
                 }
