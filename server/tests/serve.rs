@@ -238,43 +238,25 @@ async fn bad_clients_are_refused_and_the_mission_goes_on() {
     c.hello("T2", Some(Role::Medic), "x", None, None)
         .await
         .unwrap();
-    assert_eq!(
-        c.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::RoleTaken
-    );
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::RoleTaken);
     c.hello("T2", None, "x", Some(token.clone()), None)
         .await
         .unwrap();
-    assert_eq!(
-        c.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::RoleTaken
-    );
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::RoleTaken);
     c.hello("T2", None, "x", Some("nope".into()), None)
         .await
         .unwrap();
-    assert_eq!(
-        c.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadResume
-    );
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::BadResume);
     // Before a hello, nothing acts.
     c.send(&ClientMsg::Start).await.unwrap();
-    assert_eq!(
-        c.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::NotJoined
-    );
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::NotJoined);
     // Bad team codes and options are refused with a reason.
     c.hello("../etc", None, "x", None, None).await.unwrap();
-    assert_eq!(
-        c.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::UnknownTeam
-    );
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::UnknownTeam);
     let mut bad = short(10, 4);
     bad.mission = Some("saturn-z".into());
     c.hello("T3", None, "x", None, Some(bad)).await.unwrap();
-    assert_eq!(
-        c.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadMessage
-    );
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::BadMessage);
 
     // The transporter joins: three people, the mission starts.
     let (mut tr, _) = join(srv.addr, "T2", Role::Transporter, &o).await;
@@ -290,36 +272,21 @@ async fn bad_clients_are_refused_and_the_mission_goes_on() {
 
     // A second hello on a seated connection.
     eng.hello("T2", None, "again", None, None).await.unwrap();
-    assert_eq!(
-        eng.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadMessage
-    );
+    assert_eq!(eng.until(error_code).await.unwrap(), ErrorCode::BadMessage);
     // Malformed, binary, oversized, from the future.
     eng.send_text("{not json").await.unwrap();
-    assert_eq!(
-        eng.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadMessage
-    );
+    assert_eq!(eng.until(error_code).await.unwrap(), ErrorCode::BadMessage);
     eng.send_binary(vec![1, 2, 3]).await.unwrap();
-    assert_eq!(
-        eng.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadMessage
-    );
+    assert_eq!(eng.until(error_code).await.unwrap(), ErrorCode::BadMessage);
     let big = format!(r#"{{"type":"chat","text":"{}"}}"#, "x".repeat(100_000));
     eng.send_text(&big).await.unwrap();
-    assert_eq!(
-        eng.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::TooLarge
-    );
+    assert_eq!(eng.until(error_code).await.unwrap(), ErrorCode::TooLarge);
     let future = ClientMsg::Input {
         tick: 10_000,
         input: forward(),
     };
     eng.send(&future).await.unwrap();
-    assert_eq!(
-        eng.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadMessage
-    );
+    assert_eq!(eng.until(error_code).await.unwrap(), ErrorCode::BadMessage);
 
     // Flooding: the transporter sends far faster than a person can.
     for _ in 0..300 {
@@ -460,10 +427,7 @@ async fn a_dropped_seat_is_played_by_an_ai_and_taken_back() {
     tr.hello("T4", None, "transporter", Some(tr_token), None)
         .await
         .unwrap();
-    assert_eq!(
-        tr.until(|m| error_code(m)).await.unwrap(),
-        ErrorCode::BadResume
-    );
+    assert_eq!(tr.until(error_code).await.unwrap(), ErrorCode::BadResume);
 
     let id = srv.sessions()[0].session.clone();
     let log = parse_log(&std::fs::read_to_string(srv.log_path(&id)).unwrap()).unwrap();
@@ -589,7 +553,7 @@ async fn a_spectator_follows_the_log_and_cannot_act() {
         .await
         .unwrap();
     assert_eq!(
-        watcher.until(|m| error_code(m)).await.unwrap(),
+        watcher.until(error_code).await.unwrap(),
         ErrorCode::BadMessage
     );
     let mut nobody = Client::connect(srv.addr).await.unwrap();
@@ -601,12 +565,12 @@ async fn a_spectator_follows_the_log_and_cannot_act() {
         .await
         .unwrap();
     assert_eq!(
-        nobody.until(|m| error_code(m)).await.unwrap(),
+        nobody.until(error_code).await.unwrap(),
         ErrorCode::UnknownSession
     );
     // After the end, nobody joins.
     let mut c = Client::connect(srv.addr).await.unwrap();
     c.hello("T6", None, "x", None, None).await.unwrap();
-    assert_eq!(c.until(|m| error_code(m)).await.unwrap(), ErrorCode::Ended);
+    assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::Ended);
     srv.abort();
 }
