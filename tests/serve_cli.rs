@@ -25,19 +25,31 @@ fn serve(data: &Path) -> (Child, SocketAddr, Vec<String>) {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let out = BufReader::new(child.stdout.take().unwrap());
+    match address(out) {
+        Ok((addr, printed)) => (child, addr, printed),
+        Err(printed) => {
+            let status = child.wait();
+            panic!("usar serve exited ({status:?}) after printing {printed:?}");
+        }
+    }
+}
+
+/// Reads the server's output up to its URL; then keeps draining it (so the
+/// server never blocks on a full pipe).
+fn address(
+    mut out: impl BufRead + Send + 'static,
+) -> Result<(SocketAddr, Vec<String>), Vec<String>> {
     let mut printed = Vec::new();
     loop {
         let mut line = String::new();
-        assert!(
-            out.read_line(&mut line).unwrap() > 0,
-            "usar serve exited: {printed:?}"
-        );
+        if out.read_line(&mut line).unwrap_or(0) == 0 {
+            return Err(printed);
+        }
         if let Some(rest) = line.split("http://").nth(1) {
             let addr = rest.split('/').next().unwrap().parse().unwrap();
-            // Keep reading (and discarding) what it prints, so it never blocks.
             std::thread::spawn(move || for _ in out.lines() {});
-            return (child, addr, printed);
+            return Ok((addr, printed));
         }
         printed.push(line);
     }
