@@ -28,6 +28,10 @@ pub struct BenchConfig {
     pub secs: u64,
     pub warmup_secs: u64,
     pub mission: String,
+    /// Ticks per 250 ms (1: real time; more runs a whole mission sooner).
+    pub speed: u32,
+    /// Start with the two-minute planning stage.
+    pub planning: bool,
     /// Where the session logs go (a temporary directory is made if `None`).
     pub data: Option<PathBuf>,
 }
@@ -47,6 +51,10 @@ pub struct BenchReport {
     pub max_tick_lateness_ms: f64,
     /// WebSocket text received per client per second, as the clients count it.
     pub bytes_per_client_per_sec: f64,
+    /// The same per second of mission time (250 ms per tick), whatever the speed.
+    pub bytes_per_client_per_mission_sec: f64,
+    /// Sessions whose mission ended during the measurement.
+    pub sessions_ended: u64,
     pub measured_secs: f64,
     pub worker_threads: usize,
 }
@@ -76,6 +84,7 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
     };
     let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), data);
     config.max_sessions = cfg.teams + 1;
+    config.max_speed = cfg.speed.max(1);
     let server = start(config).await?;
     let addr = server.addr;
     let received = Arc::new(AtomicU64::new(0));
@@ -88,8 +97,8 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
             let options = TeamOptions {
                 mission: Some(cfg.mission.clone()),
                 seed: Some(t as u64),
-                speed: Some(1),
-                planning: Some(false),
+                speed: Some(cfg.speed),
+                planning: Some(cfg.planning),
                 mission_steps: Some(3600),
             };
             let received = received.clone();
@@ -117,6 +126,11 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
     let measured = t0.elapsed().as_secs_f64();
     let snap = server.stats().snapshot();
     let bytes = received.load(Relaxed) - before;
+    let ended = server
+        .sessions()
+        .iter()
+        .filter(|s| s.state == "ended")
+        .count() as u64;
     stop.store(true, Relaxed);
     for b in bots {
         b.abort();
@@ -133,6 +147,10 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
         p99_tick_lateness_ms: snap.p99_tick_lateness_ms,
         max_tick_lateness_ms: snap.max_tick_lateness_ms,
         bytes_per_client_per_sec: bytes as f64 / measured / connections as f64,
+        bytes_per_client_per_mission_sec: bytes as f64
+            / (snap.ticks.max(1) as f64 / f64::from(usar_core::grid::HZ))
+            / 3.0,
+        sessions_ended: ended,
         measured_secs: measured,
         worker_threads: 0,
     })

@@ -61,6 +61,13 @@ pub struct BenchServeArgs {
     pub warmup: u64,
     #[arg(long, default_value = "saturn-a")]
     pub mission: String,
+    /// Ticks per 250 ms (more than 1 plays a whole mission in less time;
+    /// bytes per mission second are reported either way).
+    #[arg(long, default_value_t = 1)]
+    pub speed: u32,
+    /// Start with the two-minute planning stage.
+    #[arg(long)]
+    pub planning: bool,
     #[arg(long)]
     pub json: bool,
 }
@@ -73,23 +80,27 @@ fn serve(args: &BenchServeArgs) -> Result<()> {
         secs: args.secs,
         warmup_secs: args.warmup.min(120),
         mission: args.mission.clone(),
+        speed: args.speed,
+        planning: args.planning,
         data: None,
     })?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
-            "{} teams ({} connections, {} sessions running), {} ticks in {:.1} s ({:.2} per session per s): tick lateness p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms; {:.0} B per client per s",
+            "{} teams ({} connections, {} sessions running, {} ended), {} ticks in {:.1} s ({:.2} per session per s): tick lateness p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms; {:.0} B per client per s ({:.0} per mission second)",
             r.teams,
             r.connections,
             r.sessions_running,
+            r.sessions_ended,
             r.ticks,
             r.measured_secs,
             r.ticks_per_session_per_sec,
             r.p50_tick_lateness_ms,
             r.p99_tick_lateness_ms,
             r.max_tick_lateness_ms,
-            r.bytes_per_client_per_sec
+            r.bytes_per_client_per_sec,
+            r.bytes_per_client_per_mission_sec
         );
     }
     Ok(())
