@@ -57,6 +57,17 @@ pub struct BenchReport {
     pub sessions_ended: u64,
     pub measured_secs: f64,
     pub worker_threads: usize,
+    /// Resident memory of the process (server and bots) at the end, MB
+    /// (Linux; `null` elsewhere).
+    pub rss_mb: Option<f64>,
+}
+
+/// The process's resident set size, from `/proc/self/status`.
+fn rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 /// Runs the benchmark on a runtime of its own (all cores).
@@ -125,6 +136,7 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
     tokio::time::sleep(Duration::from_secs(cfg.secs)).await;
     let measured = t0.elapsed().as_secs_f64();
     let snap = server.stats().snapshot();
+    let rss = rss_mb();
     let bytes = received.load(Relaxed) - before;
     let ended = server
         .sessions()
@@ -153,6 +165,7 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
         sessions_ended: ended,
         measured_secs: measured,
         worker_threads: 0,
+        rss_mb: rss,
     })
 }
 

@@ -74,6 +74,9 @@ pub struct Config {
     pub verbose: bool,
     /// A finished log served at `/api/log` (`usar replay --serve`).
     pub replay_log: Option<PathBuf>,
+    /// This instance's name, the prefix of its session ids, so a proxy in
+    /// front of several instances can route a spectator by session id.
+    pub instance: Option<String>,
 }
 
 impl Config {
@@ -89,6 +92,7 @@ impl Config {
             linger: Duration::from_secs(60),
             verbose: false,
             replay_log: None,
+            instance: None,
         }
     }
 }
@@ -151,6 +155,14 @@ impl Running {
 /// Binds `config.addr`, closes interrupted logs, and serves in the background
 /// of the current tokio runtime.
 pub async fn start(config: Config) -> Result<Running> {
+    if let Some(name) = &config.instance {
+        anyhow::ensure!(
+            !name.is_empty()
+                && name.len() <= 32
+                && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-'),
+            "an instance name is 1 to 32 letters, digits or '-'"
+        );
+    }
     let now = unix_ms();
     let (store, recovered) = store::Store::open(&config.data, now)?;
     let listener = tokio::net::TcpListener::bind(config.addr)
@@ -248,7 +260,11 @@ pub(crate) fn session_for(
     let setup = session::Setup::from_options(options, shared.config.max_speed)
         .map_err(|m| (ErrorCode::BadMessage, m))?;
     let (tx, rx) = mpsc::channel(session::INBOX);
-    let h = session::Handle::new(team.to_string(), new_token(), setup.mission.clone(), tx);
+    let id = match &shared.config.instance {
+        Some(name) => format!("{name}-{}", new_token()),
+        None => new_token(),
+    };
+    let h = session::Handle::new(team.to_string(), id, setup.mission.clone(), tx);
     reg.teams.insert(team.to_string(), h.clone());
     reg.ids.insert(h.id.clone(), h.clone());
     tokio::spawn(session::run(shared.clone(), h.clone(), setup, rx));

@@ -33,6 +33,9 @@ pub struct ServeArgs {
     /// List live sessions at /api/sessions (anyone with a session id can watch it).
     #[arg(long)]
     pub spectate: bool,
+    /// This instance's name, the prefix of its session ids (see docs/hosting.md).
+    #[arg(long)]
+    pub instance: Option<String>,
 }
 
 pub fn run(args: &ServeArgs) -> Result<()> {
@@ -45,6 +48,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.grace = Duration::from_secs(args.grace_secs);
     config.max_speed = args.max_speed;
     config.spectate = args.spectate;
+    config.instance.clone_from(&args.instance);
     config.verbose = true;
     let page = if args.dir.join("index.html").is_file() {
         "index.html?mode=solo&mission=saturn-a&role=medic&seed=1"
