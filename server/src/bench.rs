@@ -55,6 +55,9 @@ pub struct BenchReport {
     pub bytes_per_client_per_mission_sec: f64,
     /// Sessions whose mission ended during the measurement.
     pub sessions_ended: u64,
+    /// Bots that stopped before the end (the first one's reason goes to
+    /// stderr): a server that drops slow clients shows here.
+    pub bots_dropped: u64,
     pub measured_secs: f64,
     pub worker_threads: usize,
     /// Resident memory of the process (server and bots) at the end, MB
@@ -101,6 +104,7 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
     let received = Arc::new(AtomicU64::new(0));
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let mut bots = Vec::new();
+    let dropped = Arc::new(AtomicU64::new(0));
     // Connect in waves so the listener's backlog never overflows.
     for t in 0..cfg.teams {
         for (k, role) in Role::ALL.iter().enumerate() {
@@ -114,10 +118,17 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
             };
             let received = received.clone();
             let stop = stop.clone();
+            let dropped = dropped.clone();
             let seed = (t * 3 + k) as u64;
             let role = *role;
             bots.push(tokio::spawn(async move {
-                bot(addr, team, role, options, seed, received, stop).await
+                let r = bot(addr, team, role, options, seed, received, stop).await;
+                if let Err(e) = &r {
+                    if dropped.fetch_add(1, Relaxed) == 0 {
+                        eprintln!("a bot stopped: {e:#}");
+                    }
+                }
+                r
             }));
         }
         if t % 50 == 49 {
@@ -163,6 +174,7 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
             / (snap.ticks.max(1) as f64 / f64::from(usar_core::grid::HZ))
             / 3.0,
         sessions_ended: ended,
+        bots_dropped: dropped.load(Relaxed),
         measured_secs: measured,
         worker_threads: 0,
         rss_mb: rss,
@@ -189,8 +201,14 @@ async fn bot(
         let Some(m) = c.recv().await? else { break };
         received.fetch_add(c.bytes_in - counted, Relaxed);
         counted = c.bytes_in;
-        if matches!(m, ServerMsg::Ended { .. }) {
-            break;
+        match &m {
+            ServerMsg::Ended { .. } => break,
+            ServerMsg::Lobby { seats }
+                if seats[role as usize].ai && !seats[role as usize].connected =>
+            {
+                anyhow::bail!("the server handed the {} seat to an AI", role.name())
+            }
+            _ => {}
         }
         if follower.take(&m)? {
             let f = follower.frame.as_ref().expect("a frame was taken");

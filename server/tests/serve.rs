@@ -574,3 +574,99 @@ async fn a_spectator_follows_the_log_and_cannot_act() {
     assert_eq!(c.until(error_code).await.unwrap(), ErrorCode::Ended);
     srv.abort();
 }
+
+/// Thousands of damaged messages (valid ones cut, spliced and with bytes
+/// replaced, deterministically) over live connections: each gets an answer
+/// or is dropped, nothing panics, and both teams' missions tick on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn damaged_messages_over_the_wire_leave_the_server_serving() {
+    let (srv, _dir) = server(Duration::from_secs(60)).await;
+    let o = short(3000, 1);
+    let (mut victim, _) = join(srv.addr, "F1", Role::Medic, &o).await;
+    victim.send(&ClientMsg::Start).await.unwrap();
+    let (mut other, _) = join(srv.addr, "F2", Role::Medic, &o).await;
+    other.send(&ClientMsg::Start).await.unwrap();
+    let valid: Vec<String> = vec![
+        ClientMsg::Input {
+            tick: 3,
+            input: forward(),
+        }
+        .encode(),
+        ClientMsg::Chat {
+            text: "need medic".into(),
+            to: vec![Role::Engineer],
+        }
+        .encode(),
+        ClientMsg::Role {
+            role: Role::Transporter,
+        }
+        .encode(),
+        ClientMsg::Ping {
+            nonce: 9,
+            client_ms: 1,
+        }
+        .encode(),
+        r#"{"type":"hello","protocol":2,"team":"F1","name":"x"}"#.to_string(),
+    ];
+    let mut h: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut next = || {
+        h ^= h << 13;
+        h ^= h >> 7;
+        h ^= h << 17;
+        h
+    };
+    let junk = b"{}[]\",:0123456789abcdefxyz_ -\\\x00\xff";
+    let mut sent = 0;
+    for round in 0..20 {
+        // A fresh attacker per round, seated in a lobby of its own every
+        // other round (the flood limit closes them).
+        let mut c = Client::connect(srv.addr).await.unwrap();
+        if round % 2 == 0 {
+            let team = format!("FZ{round}");
+            c.hello(&team, None, "fuzz", None, Some(o.clone()))
+                .await
+                .unwrap();
+        }
+        for _ in 0..30 {
+            let m = valid[(next() % valid.len() as u64) as usize].as_bytes();
+            let mut b = m.to_vec();
+            match next() % 3 {
+                0 => b.truncate((next() % (b.len() as u64 + 1)) as usize),
+                1 => {
+                    let at = (next() % (b.len() as u64 + 1)) as usize;
+                    let j = junk[(next() % junk.len() as u64) as usize];
+                    b.insert(at, j);
+                }
+                _ => {
+                    let at = (next() % b.len() as u64) as usize;
+                    b[at] = junk[(next() % junk.len() as u64) as usize];
+                }
+            }
+            let t = String::from_utf8_lossy(&b).into_owned();
+            if c.send_text(&t).await.is_err() {
+                break;
+            }
+            sent += 1;
+        }
+        c.close().await;
+        tokio::time::sleep(Duration::from_millis(30)).await;
+    }
+    assert!(sent >= 500, "{sent} damaged messages sent");
+    // Both missions are still ticking, one step at a time.
+    for c in [&mut victim, &mut other] {
+        let mut f = Follower::default();
+        let mut steps = Vec::new();
+        while steps.len() < 3 {
+            let m = c
+                .recv_within(Duration::from_secs(5))
+                .await
+                .unwrap()
+                .unwrap();
+            if f.take(&m).unwrap() {
+                steps.push(f.frame.as_ref().unwrap().step);
+            }
+        }
+    }
+    assert!(srv.stats().snapshot().refused > 100);
+    srv.abort();
+}
