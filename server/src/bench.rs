@@ -123,10 +123,10 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
             let role = *role;
             bots.push(tokio::spawn(async move {
                 let r = bot(addr, team, role, options, seed, received, stop).await;
-                if let Err(e) = &r {
-                    if dropped.fetch_add(1, Relaxed) == 0 {
-                        eprintln!("a bot stopped: {e:#}");
-                    }
+                if let Err(e) = &r
+                    && dropped.fetch_add(1, Relaxed) == 0
+                {
+                    eprintln!("a bot stopped: {e:#}");
                 }
                 r
             }));
