@@ -116,6 +116,12 @@ pub struct Belief {
     pub rooms: Vec<RoomBelief>,
     /// SOS markers not placed by the agent (cell, placer).
     pub sos: Vec<(CellIdx, u8)>,
+    /// Rubble markers not placed by the agent (cell, placer): a teammate
+    /// asks the engineer to clear there.
+    pub rubble_marks: Vec<(CellIdx, u8)>,
+    /// Step + 1 of each teammate's last sign of life: a message, a move
+    /// seen, a marker it placed (0: none yet).
+    pub active: [u32; N_AGENTS],
     /// Bumped whenever a blocking element appears or disappears.
     pub version: u32,
     /// The code of what the agent carries, as its own cell shows it.
@@ -147,6 +153,8 @@ impl Belief {
             mates: [Mate::default(); N_AGENTS],
             rooms,
             sos: Vec::new(),
+            rubble_marks: Vec::new(),
+            active: [0; N_AGENTS],
             version: 0,
             carried_code: 0,
         }
@@ -203,6 +211,10 @@ impl Belief {
             } else if e[AGENT] != 0 {
                 let role = e[AGENT] - 1;
                 if let Some(j) = self.identify(plan, role, c) {
+                    if self.mates[j].cell.is_some_and(|old| old != c) {
+                        // Seen somewhere else than before: it moves.
+                        self.active[j] = step + 1;
+                    }
                     self.mates[j] = Mate {
                         cell: Some(c),
                         step,
@@ -405,6 +417,9 @@ impl Belief {
                 if kind == Some(MarkerKind::Sos) {
                     self.sos.retain(|&(s, _)| s != c);
                 }
+                if kind == Some(MarkerKind::Rubble) {
+                    self.rubble_marks.retain(|&(s, _)| s != c);
+                }
             }
         }
         for (&c, &code) in &new {
@@ -415,6 +430,10 @@ impl Belief {
             let Some(kind) = MarkerKind::from_code(code & 0x0f) else {
                 continue;
             };
+            if (placer as usize) < N_AGENTS && placer as usize != self.me {
+                // A teammate placed (or replaced) a marker.
+                self.active[placer as usize] = step + 1;
+            }
             let room = plan.room_near(c);
             match kind {
                 MarkerKind::Abrasion | MarkerKind::BoneDamage => {
@@ -444,6 +463,12 @@ impl Belief {
                     if let Some(r) = room {
                         self.rooms[r as usize].regular_mark = step + 1;
                     }
+                    if placer as usize != self.me
+                        && self.report_victim(c, None, false, false, step)
+                        && let Some(v) = self.victims.get_mut(&c)
+                    {
+                        v.regular = true;
+                    }
                 }
                 MarkerKind::NoVictim => {
                     if let Some(r) = room
@@ -464,7 +489,12 @@ impl Belief {
                         self.sos.push((c, placer));
                     }
                 }
-                MarkerKind::Rubble => {}
+                MarkerKind::Rubble => {
+                    if placer as usize != self.me && !self.rubble_marks.iter().any(|&(m, _)| m == c)
+                    {
+                        self.rubble_marks.push((c, placer));
+                    }
+                }
             }
         }
         self.markers.clear();
@@ -477,6 +507,9 @@ impl Belief {
             return;
         }
         let step = m.step;
+        if let Some(a) = self.active.get_mut(m.from as usize) {
+            *a = (*a).max(step + 1);
+        }
         match &m.kind {
             MsgKind::Gather { victim, .. } => {
                 self.report_victim(*victim, Some(VictimType::C), true, false, step);
@@ -548,6 +581,23 @@ impl Belief {
                 self.mates[m.from as usize].cell = Some(*cell);
                 self.mates[m.from as usize].step = step;
             }
+            MsgKind::NeedMedic {
+                victim, critical, ..
+            } => {
+                if self.report_victim(*victim, None, *critical, false, step)
+                    && !*critical
+                    && let Some(v) = self.victims.get_mut(victim)
+                {
+                    v.regular = true;
+                }
+                // The caller waits by the victim.
+                let mate = &mut self.mates[m.from as usize];
+                if mate.step <= step {
+                    mate.cell = Some(*victim);
+                    mate.step = step;
+                }
+            }
+            MsgKind::Evacuating => self.mates[m.from as usize].carrying = true,
             _ => {}
         }
     }

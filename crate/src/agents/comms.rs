@@ -54,6 +54,14 @@ pub enum MsgKind {
         value: u32,
         rubble: Vec<CellIdx>,
     },
+    /// Medic, come to the victim on `victim` (the sender's marker or where
+    /// it stands); `critical`: the sender says it is critical (and stays as
+    /// the second player).
+    NeedMedic {
+        victim: CellIdx,
+        room: AreaIdx,
+        critical: bool,
+    },
     // ----- responses -----
     /// The sender takes the request.
     Accept { request: MsgId },
@@ -71,6 +79,8 @@ pub enum MsgKind {
         victim: CellIdx,
         victim_type: VictimType,
     },
+    /// The sender cannot take the request now, and why (the request stays open).
+    Busy { request: MsgId, reason: BusyReason },
     // ----- information -----
     /// A victim seen (type when the sender knows it).
     VictimFound {
@@ -87,15 +97,32 @@ pub enum MsgKind {
     Heading { room: AreaIdx },
     /// Rooms with threat plates (the engineer's map shows them).
     ThreatRooms { rooms: Vec<AreaIdx> },
-    /// Planning-stage talk.
+    /// The sender (the engineer) is going to clear rubble in a room.
+    Clearing { room: AreaIdx },
+    /// The sender carries a victim to an evacuation zone.
+    Evacuating,
+    /// Planning-stage talk, and a person's free chat.
     Plan { text: String },
+}
+
+/// Why a teammate cannot take a request now ([`MsgKind::Busy`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BusyReason {
+    Carrying,
+    Trapped,
+    Triaging,
+    Clearing,
+    Helping,
+    /// Another task is worth more now.
+    Other,
 }
 
 /// Priority class of a request (lower is more urgent).
 pub fn priority(kind: &MsgKind) -> Option<u8> {
     match kind {
         MsgKind::Trapped { .. } => Some(0),
-        MsgKind::Gather { .. } => Some(1),
+        MsgKind::Gather { .. } | MsgKind::NeedMedic { .. } => Some(1),
         MsgKind::ClearRubble { .. } => Some(2),
         MsgKind::MoveVictim { .. } => Some(3),
         MsgKind::QueryVictimType { .. } => Some(4),
@@ -131,6 +158,7 @@ impl Request {
     pub fn cell(&self) -> CellIdx {
         match self.msg.kind {
             MsgKind::Gather { victim, .. }
+            | MsgKind::NeedMedic { victim, .. }
             | MsgKind::MoveVictim { victim, .. }
             | MsgKind::QueryVictimType { victim, .. } => victim,
             MsgKind::ClearRubble { target, .. } => target,
@@ -323,6 +351,26 @@ pub fn chat_text(m: &Message, plan: &PlanMap) -> String {
         MsgKind::Trapped { room: r, .. } => {
             format!("I'm trapped in {}, need the engineer", room(*r))
         }
+        MsgKind::NeedMedic {
+            room: r, critical, ..
+        } => {
+            if *critical {
+                format!("critical victim in {}, medic can you come?", room(*r))
+            } else {
+                format!("victim in {}, medic can you come?", room(*r))
+            }
+        }
+        MsgKind::Busy { reason, .. } => match reason {
+            BusyReason::Carrying => "can't, carrying a victim",
+            BusyReason::Trapped => "can't, I'm trapped",
+            BusyReason::Triaging => "can't, triaging a victim",
+            BusyReason::Clearing => "can't, clearing rubble",
+            BusyReason::Helping => "can't, helping with a critical victim",
+            BusyReason::Other => "can't right now",
+        }
+        .to_string(),
+        MsgKind::Clearing { room: r } => format!("going to clear rubble in {}", room(*r)),
+        MsgKind::Evacuating => "evacuating".to_string(),
         MsgKind::Accept { .. } => "on my way".to_string(),
         MsgKind::Arrived { .. } => "I'm at the critical victim, waiting for the medic".to_string(),
         MsgKind::Decline { .. } => "can't right now".to_string(),

@@ -29,12 +29,14 @@ mod comms;
 mod params;
 mod path;
 mod plan_map;
+mod quick;
 mod team;
 mod view;
 
 pub use agent::Task;
-pub use comms::{Board, ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
+pub use comms::{Board, BusyReason, ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
 pub use params::{AgentParams, ChatHabits, MarkerHabits, Mistakes, ParamsError};
 pub use plan_map::PlanMap;
+pub use quick::{QUICK_CHAT, QuickChat, QuickChatButton};
 pub use team::{RandomTeam, Team};
 pub use view::{AgentView, Observer};

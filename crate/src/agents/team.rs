@@ -5,6 +5,7 @@ use super::comms::{Board, ChatLine, MsgKind};
 use super::params::{AgentParams, ParamsError};
 use super::path::Planner;
 use super::plan_map::PlanMap;
+use super::quick::{QuickChat, Sender};
 use super::view::Observer;
 use crate::grid::{Action, AgentInput, GridSim, N_AGENTS};
 use crate::seed::{SimRng, rng};
@@ -119,6 +120,39 @@ impl Team {
             sim.step_count(),
             kind,
         );
+    }
+
+    /// A quick chat from seat `from` (a person): posts the structured
+    /// messages it stands for, placed from what that person knows (its own
+    /// pose, observation and markers), and returns its canonical text as
+    /// resolved for the sender (`/rubble` says which room), for the log.
+    /// The agents hear it next step, as any teammate's message.
+    pub fn quick_chat(&mut self, sim: &GridSim, from: usize, q: &QuickChat) -> String {
+        self.begin(sim);
+        let a = &sim.agents()[from];
+        self.observer.observe(sim, from);
+        let markers = sim
+            .marker_cells()
+            .iter()
+            .filter_map(|&c| sim.marker_at(c).map(|(k, placer)| (c, k, placer)))
+            .filter(|&(_, _, placer)| placer as usize == from)
+            .map(|(c, k, _)| (c, k))
+            .collect();
+        let sender = Sender {
+            seat: from,
+            role: a.role,
+            cell: a.cell,
+            dir: a.dir,
+            obs: &self.observer.obs[from],
+            markers,
+            requests: self.board.requests(),
+        };
+        let (resolved, kinds) = sender.messages(&self.plan, q);
+        let step = sim.step_count();
+        for kind in kinds {
+            self.board.post(&self.plan, from as u8, None, step, kind);
+        }
+        resolved.text()
     }
 
     /// The current task of agent `i`, by name (`search`, `triage`, …).

@@ -480,9 +480,19 @@ impl Trial {
             addressees.push(p.participant_id.clone());
         }
         let sender = self.players[seat].participant_id.clone();
-        let data = self.record_chat(sender, addressees, text.to_string(), now_ms)?;
+        // A quick chat is logged in its canonical text and posted as the
+        // structured requests it stands for; free text as planning talk.
+        let quick = crate::agents::QuickChat::parse(text);
+        let logged = match (&quick, self.team.as_mut()) {
+            (Some(q), Some(team)) => team.quick_chat(&self.sim, seat, q),
+            (Some(q), None) => q.text(),
+            (None, _) => text.to_string(),
+        };
+        let data = self.record_chat(sender, addressees, logged, now_ms)?;
         self.pending_chat.push(data);
-        if let Some(team) = self.team.as_mut() {
+        if let Some(team) = self.team.as_mut()
+            && quick.is_none()
+        {
             team.post(
                 &self.sim,
                 seat,

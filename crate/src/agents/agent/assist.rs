@@ -2,8 +2,8 @@
 //! victim until the medic has stabilized it.
 //!
 //! Candidates: known critical victims with an open gather request that no
-//! teammate claimed, and gather requests about victims the agent has not
-//! seen. Invariant: the helper does not wait on a cell next to the victim
+//! teammate claimed, or on which the medic put a critical-victim marker, and
+//! gather requests about victims the agent has not seen. Invariant: the helper does not wait on a cell next to the victim
 //! while another cell within the radius is free (it would stand in the
 //! medic's way), says once per request that it has arrived, and gives the
 //! task up, declining the request, after `3 × gather_patience` steps.
@@ -14,7 +14,7 @@ use crate::agents::comms::{MsgId, MsgKind, Outbox, Request};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::Action;
+use crate::grid::{Action, MarkerKind};
 use crate::map::CellIdx;
 use crate::role::Role;
 
@@ -33,14 +33,14 @@ impl Agent {
         if !v.critical() {
             return None;
         }
-        let r = ch.gather_req(c)?;
+        let req = ch.gather_req(c).map(|r| r.msg.id);
+        if req.is_none() && !self.medic_marked(ch.plan, c) {
+            return None;
+        }
         if ch.claimed_by_other(c) {
             return None;
         }
-        let task = Task::Assist {
-            victim: c,
-            req: Some(r.msg.id),
-        };
+        let task = Task::Assist { victim: c, req };
         if self.cooling(task.key(), ch.step) {
             return None;
         }
@@ -53,6 +53,20 @@ impl Agent {
             u *= 1.15;
         }
         Some((task, u))
+    }
+
+    /// Has the medic (a teammate) put a critical-victim marker on `c`? The
+    /// medic marks a critical victim it cannot stabilize alone: a call for a
+    /// second player, as a gather request is.
+    pub(super) fn medic_marked(&self, plan: &PlanMap, c: CellIdx) -> bool {
+        self.belief.markers.iter().any(|&(m, code)| {
+            let placer = (code >> 4) as usize;
+            m == c
+                && code & 0x0f == MarkerKind::CriticalVictim as u8
+                && placer >= 1
+                && placer - 1 != self.me
+                && plan.roles.get(placer - 1) == Some(&Role::Medic)
+        })
     }
 
     /// A non-medic's assist candidate for a gather request about a victim it has not seen.

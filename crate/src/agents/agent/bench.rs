@@ -130,6 +130,22 @@ impl Bench {
         done(self)
     }
 
+    /// Like [`Bench::run`], stepping with `step` instead of the whole team.
+    pub(super) fn run_with(
+        &mut self,
+        max: u32,
+        mut step: impl FnMut(&mut Bench),
+        mut done: impl FnMut(&Bench) -> bool,
+    ) -> bool {
+        for _ in 0..max {
+            if done(self) {
+                return true;
+            }
+            step(self);
+        }
+        done(self)
+    }
+
     /// A message from agent `from`, heard by everyone next step.
     pub(super) fn post(&mut self, from: usize, kind: MsgKind) {
         self.begin();

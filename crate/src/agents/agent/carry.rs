@@ -67,6 +67,10 @@ impl Agent {
             Some(t) => plan.points_of(t) as f64,
             None => ch.p_reg,
         };
+        if self.without(Role::Engineer) && !self.zone_reachable(ch, vtype, v.regular) {
+            // Nobody will clear the way to its zone: leave it where it is.
+            return None;
+        }
         let zone = self.zone_steps(plan, c, vtype, v.regular, v_loaded);
         let mut u = CARRY_WEIGHT * value * self.threat_factor(plan, c, ch.step)
             / (steps(d) + zone + TIME_OFFSET);
@@ -102,6 +106,22 @@ impl Agent {
             return 200.0;
         }
         best as f64 * 1.25 / v
+    }
+
+    /// Can the agent reach a zone of the victim's possible types, as far as it knows?
+    fn zone_reachable(&self, ch: &Choice, t: Option<VictimType>, regular: bool) -> bool {
+        let types: &[VictimType] = match t {
+            Some(VictimType::A) => &[VictimType::A],
+            Some(VictimType::B) => &[VictimType::B],
+            Some(VictimType::C) => &[VictimType::C],
+            None if regular => &[VictimType::A, VictimType::B],
+            None => &VictimType::ALL,
+        };
+        types.iter().any(|&ty| {
+            self.zone_cells(ch.plan, ty)
+                .into_iter()
+                .any(|z| ch.face_dist(z) != BLOCKED)
+        })
     }
 
     /// Zone cells believed to take victims of type `t` (or of unknown type).
@@ -222,6 +242,27 @@ impl Agent {
         match self.nav(plan, view, planner, &Goal::face(cells)) {
             Nav::Arrived => Exec::Act(Action::Toggle),
             Nav::Move(a) => Exec::Act(a),
+            Nav::Unreachable
+                if self.role != Role::Engineer
+                    && self.without(Role::Engineer)
+                    && view.step > self.task_since + 40 =>
+            {
+                // Rubble between us and the zone, and nobody to clear it:
+                // put the victim down and do something else.
+                self.route_goal = None;
+                match plan.step(view.cell, view.dir) {
+                    Some(f)
+                        if self.belief.free(plan, f)
+                            && self.belief.zone[f as usize] == 0
+                            && !self.belief.mates.iter().any(|m| m.cell == Some(f)) =>
+                    {
+                        self.cooldown.insert((4, f), view.step + 3000);
+                        *self.stats.entry("put down: no way to a zone").or_insert(0) += 1;
+                        Exec::Act(Action::PickUp)
+                    }
+                    _ => Exec::Act(Action::TurnLeft),
+                }
+            }
             Nav::Unreachable => {
                 // Rubble between us and the zone: ask the engineer, wait.
                 if self.role != Role::Engineer && plan.agent_with(Role::Engineer).is_some() {

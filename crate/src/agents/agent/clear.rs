@@ -2,19 +2,26 @@
 //! for a teammate's clear-rubble request; and [`Agent::request_clear`], by
 //! which the others ask for it.
 //!
+//! The engineer also clears where a teammate put a rubble marker.
+//!
 //! Invariant: an agent has at most one open clear request per goal (keyed by
-//! the goal's first cell) until it is served, declined or, after 400 steps
-//! unanswered, withdrawn; the engineer reports it done only when no rubble is
-//! left in front of it at the target.
+//! the goal's first cell) until it is served, declined or withdrawn (after
+//! `ANSWER_WITHIN` steps without an answer, or 400 steps unserved), and asks
+//! nobody while no engineer can be counted on; the engineer reports it done
+//! only when no rubble is left in front of it at the target.
 
-use super::{Agent, Choice, Exec, Nav, TIME_OFFSET, Task, steps};
+use super::{Agent, Choice, Exec, Nav, TIME_OFFSET, Task, disc, steps};
 use crate::agents::comms::{MsgId, MsgKind, Outbox, Request};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::Action;
+use crate::grid::{Action, MarkerCommand, MarkerKind};
 use crate::map::CellIdx;
 use crate::role::Role;
+
+/// Points a teammate's rubble marker is worth clearing (as a clear request
+/// to reach an evacuation zone).
+const MARKED_RUBBLE: f64 = 20.0;
 
 impl Agent {
     /// The engineer's clear candidate for a teammate's clear-rubble request.
@@ -32,6 +39,32 @@ impl Agent {
         let d = ch.face_dist(target);
         (d != BLOCKED && !self.cooling(task.key(), ch.step))
             .then(|| (task, value as f64 / (steps(d) + TIME_OFFSET)))
+    }
+
+    /// The engineer's clear candidates for rubble markers teammates placed:
+    /// the rubble on the marker, or next to it, or the marker's cell if the
+    /// engineer has not seen it yet.
+    pub(super) fn marker_clear_candidates(&self, ch: &Choice, cands: &mut Vec<(Task, f64)>) {
+        if self.role != Role::Engineer {
+            return;
+        }
+        for &(cell, _) in &self.belief.rubble_marks {
+            let target =
+                if self.belief.rubble[cell as usize] > 0 || self.belief.seen[cell as usize] == 0 {
+                    Some(cell)
+                } else {
+                    disc(ch.plan, cell, 2)
+                        .into_iter()
+                        .filter(|&c| self.belief.rubble[c as usize] > 0)
+                        .min_by_key(|&c| (ch.plan.manhattan(c, cell), c))
+                };
+            let Some(target) = target else { continue };
+            let task = Task::Clear { target, req: None };
+            let d = ch.face_dist(target);
+            if d != BLOCKED && !self.cooling(task.key(), ch.step) {
+                cands.push((task, MARKED_RUBBLE / (steps(d) + TIME_OFFSET)));
+            }
+        }
     }
 
     /// Engineer: digs its way to `target`; done when nothing is left in front of it there.
@@ -59,6 +92,10 @@ impl Agent {
                 if let Some(req) = req {
                     out.post(None, MsgKind::Done { request: req });
                 }
+                if plan.markers && self.marker_at(target) == Some(MarkerKind::Rubble) {
+                    // The teammate's marker asked for it: done, take it away.
+                    self.pending_marker = Some(MarkerCommand::Remove);
+                }
                 self.cool_task(step + 300);
                 Exec::Done
             }
@@ -80,6 +117,10 @@ impl Agent {
         let Some(&key_cell) = goal.cells.first() else {
             return;
         };
+        if self.without(Role::Engineer) {
+            // Nobody would come.
+            return;
+        }
         let key = (2u8, key_cell);
         if self.posted.contains_key(&key) {
             return;

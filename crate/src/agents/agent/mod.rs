@@ -35,7 +35,7 @@ use crate::agents::params::{AgentParams, exp_det};
 use crate::agents::path::{BLOCKED, Goal, Planner};
 use crate::agents::plan_map::PlanMap;
 use crate::agents::view::AgentView;
-use crate::grid::{Action, AgentInput, Dir, MarkerCommand, Phase, Visibility};
+use crate::grid::{Action, AgentInput, Dir, MarkerCommand, N_AGENTS, Phase, Visibility};
 use crate::map::{AreaIdx, CellIdx, NO_AREA, VictimType};
 use crate::role::Role;
 use crate::seed::{SimRng, rng};
@@ -49,6 +49,7 @@ mod escort;
 mod markers;
 mod messages;
 mod park;
+mod reliance;
 mod rescue;
 mod search;
 mod triage;
@@ -154,6 +155,9 @@ enum Exec {
 const TIME_OFFSET: f64 = 5.0;
 /// Steps after which an agent doubts rubble it saw.
 const STALE_RUBBLE: u32 = 150;
+/// Utility multiplier of a task in a known threat room while no engineer
+/// can be counted on to dig the agent out.
+const NO_DIGGER_THREAT: f64 = 0.02;
 
 #[derive(Clone, Debug)]
 pub(crate) struct Agent {
@@ -219,6 +223,19 @@ pub(crate) struct Agent {
     spoke_in_planning: bool,
     /// Room reports already made (room, status).
     reported: BTreeSet<(AreaIdx, u8)>,
+    /// Requests only a teammate's role could serve that it left unanswered
+    /// (since its last answer to anything), by teammate.
+    ignored: [u32; N_AGENTS],
+    /// Requests of this agent someone answered.
+    responded: BTreeSet<MsgId>,
+    /// Teammates' requests this agent said it cannot take.
+    answered: BTreeSet<MsgId>,
+    /// Medic: calls for the medic it took, by the victim's cell.
+    serving: BTreeMap<CellIdx, MsgId>,
+    /// Roles (by index) no teammate of which can be counted on this step.
+    without: [bool; 3],
+    /// Cells of teammates that never move (obstacles).
+    still_mates: Vec<CellIdx>,
     /// Steps spent per task kind (statistics).
     pub(crate) task_steps: BTreeMap<&'static str, u32>,
     /// Counts of planning failures (statistics for tuning).
@@ -275,6 +292,12 @@ impl Agent {
             looked: Vec::new(),
             spoke_in_planning: false,
             reported: BTreeSet::new(),
+            ignored: [0; N_AGENTS],
+            responded: BTreeSet::new(),
+            answered: BTreeSet::new(),
+            serving: BTreeMap::new(),
+            without: [false; 3],
+            still_mates: Vec::new(),
             task_steps: BTreeMap::new(),
             stats: BTreeMap::new(),
         }
@@ -305,9 +328,11 @@ impl Agent {
         let news = self.belief.observe(plan, view);
         for m in view.messages {
             self.belief.hear(plan, m);
+            self.note_answer(m);
             self.on_message(plan, view, m, out);
         }
         self.on_events(plan, view, out);
+        self.review_teammates(plan, view, out);
         self.track_pose(view);
         match view.phase {
             Phase::Planning => {
@@ -507,11 +532,16 @@ impl Agent {
         if h > 0 {
             if rubble_ok {
                 k += 100 * h as u32;
-            } else if self.belief.seen[i] + STALE_RUBBLE < step + 1 {
+            } else if self.belief.seen[i] + STALE_RUBBLE < step + 1 && !self.without(Role::Engineer)
+            {
+                // (Nobody clears rubble while no engineer can be counted on.)
                 k += 1500;
             } else {
                 return BLOCKED;
             }
+        }
+        if !self.still_mates.is_empty() && self.still_mate_at(c) {
+            return BLOCKED;
         }
         if self.belief.threat[i] {
             k += 2000;
@@ -747,6 +777,7 @@ impl Agent {
             cands.extend(self.assist_request_candidate(&ch, r));
         }
         self.sos_candidates(&ch, &mut cands);
+        self.marker_clear_candidates(&ch, &mut cands);
         // Rooms.
         self.search_candidates(&ch, &mut cands);
         // Escort.
@@ -773,6 +804,7 @@ impl Agent {
                 self.task = Task::Evacuate;
                 self.route_goal = None;
             }
+            self.answer_requests(plan, view, out);
             return;
         }
         let rubble_ok = self.role == Role::Engineer;
@@ -810,6 +842,7 @@ impl Agent {
         if chosen.key() != current || self.task == Task::Idle {
             self.switch_to(plan, view, chosen, out);
         }
+        self.answer_requests(plan, view, out);
     }
 
     /// Non-engineers go into threat rooms reluctantly unless the engineer is near.
@@ -822,6 +855,14 @@ impl Agent {
         };
         if !self.belief.rooms[r as usize].threat {
             return 1.0;
+        }
+        if self.without(Role::Engineer) {
+            // A collapse there would trap for good: only from inside.
+            return if plan.room_of(self.last_pose.0) == Some(r) {
+                1.0
+            } else {
+                NO_DIGGER_THREAT
+            };
         }
         if let Some(e) = plan.agent_with(Role::Engineer)
             && let Some(ec) = self.belief.mates[e].cell
@@ -875,8 +916,23 @@ impl Agent {
         {
             out.post(None, MsgKind::Cancel { request: id });
         }
+        if let Task::Triage { victim } = self.task
+            && self.task != task
+            && let Some(id) = self.serving.remove(&victim)
+        {
+            out.post(None, MsgKind::Decline { request: id });
+        }
         if let Task::Triage { victim } = task {
             self.deferred.remove(&victim);
+            // A teammate called the medic to this victim: answer.
+            if let Some(r) = view.requests.iter().find(|r| {
+                matches!(r.msg.kind, MsgKind::NeedMedic { victim: v, .. } if plan.manhattan(v, victim) <= 1)
+                    && r.claimed_by.is_none()
+                    && !self.serving.values().any(|&id| id == r.msg.id)
+            }) {
+                self.serving.insert(victim, r.msg.id);
+                out.post(None, MsgKind::Accept { request: r.msg.id });
+            }
         }
         let step = view.step;
         if let Some(req) = task.request()

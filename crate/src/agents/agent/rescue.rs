@@ -239,7 +239,13 @@ impl Agent {
         planner: &mut Planner,
         out: &mut Outbox,
     ) {
-        if self.trapped_posted.is_some_and(|s| s + 200 > view.step) {
+        // Ask again every 200 steps; rarely while no engineer answers.
+        let every = if self.without(Role::Engineer) {
+            800
+        } else {
+            200
+        };
+        if self.trapped_posted.is_some_and(|s| s + every > view.step) {
             return;
         }
         self.trapped_posted = Some(view.step);

@@ -68,6 +68,9 @@ impl Agent {
                     // rubble the engineer may clear, or searched by others).
                     let k = if self.role == Role::Engineer {
                         0.6
+                    } else if self.without(Role::Engineer) {
+                        // Nobody will clear the way to the rest of it.
+                        0.0
                     } else {
                         0.3
                     };
@@ -96,6 +99,7 @@ impl Agent {
             // Someone else is there already.
             for (j, m) in self.belief.mates.iter().enumerate() {
                 if j != self.me
+                    && !m.cell.is_some_and(|c| self.still_mate_at(c))
                     && m.step + 40 >= step
                     && m.cell.is_some_and(|c| plan.area[c as usize] == r)
                 {

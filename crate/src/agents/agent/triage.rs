@@ -42,6 +42,10 @@ impl Agent {
         }
         let t = steps(d);
         let (value, extra) = if v.critical() {
+            if self.without(Role::Engineer) && self.without(Role::Transporter) {
+                // Nobody to stand by: it cannot be stabilized now.
+                return None;
+            }
             (ch.p_crit, self.partner_wait(ch.plan, c, ch.step, t))
         } else {
             (ch.p_reg, ch.plan.triage_toggles as f64)
@@ -62,7 +66,7 @@ impl Agent {
     ) -> f64 {
         let mut best = f64::INFINITY;
         for (j, m) in self.belief.mates.iter().enumerate() {
-            if j == self.me {
+            if j == self.me || !self.responsive(plan, j, step) {
                 continue;
             }
             if let Some(c) = m.cell
@@ -161,6 +165,9 @@ impl Agent {
 
     pub(super) fn cancel_gather(&mut self, victim: CellIdx, out: &mut Outbox) {
         self.deferred.remove(&victim);
+        if let Some(id) = self.serving.remove(&victim) {
+            out.post(None, MsgKind::Decline { request: id });
+        }
         if let Some(id) = self.posted.remove(&(1, victim)) {
             out.post(None, MsgKind::Cancel { request: id });
         }
@@ -176,6 +183,9 @@ impl Agent {
     ) {
         self.deferred.remove(&victim);
         if let Some(id) = self.posted.remove(&(1, victim)) {
+            out.post(None, MsgKind::Done { request: id });
+        }
+        if let Some(id) = self.serving.remove(&victim) {
             out.post(None, MsgKind::Done { request: id });
         }
         if let Some(id) = self.posted.remove(&(2, victim)) {
