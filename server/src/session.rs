@@ -1033,5 +1033,11 @@ fn log_batches(lines: &[LogLine]) -> Vec<Message> {
 
 /// The quick-chat requests the planning agents understand.
 fn quick_chat() -> Vec<QuickChatOption> {
-    Vec::new()
+    usar_core::agents::QUICK_CHAT
+        .iter()
+        .map(|b| QuickChatOption {
+            command: b.command.to_string(),
+            label: b.label.to_string(),
+        })
+        .collect()
 }

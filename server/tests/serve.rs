@@ -670,3 +670,53 @@ async fn damaged_messages_over_the_wire_leave_the_server_serving() {
     assert!(srv.stats().snapshot().refused > 100);
     srv.abort();
 }
+
+/// The welcome lists the quick-chat requests the AI teammates understand;
+/// one sent as a slash command reaches the team in its canonical text.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn quick_chat_is_offered_and_expanded() {
+    let (srv, _dir) = server(Duration::from_secs(60)).await;
+    let mut c = Client::connect(srv.addr).await.unwrap();
+    c.hello("Q1", Some(Role::Engineer), "eng", None, Some(short(200, 4)))
+        .await
+        .unwrap();
+    let buttons = c
+        .until(|m| match m {
+            ServerMsg::Welcome { quick_chat, .. } => Some(quick_chat.clone()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert!(buttons.iter().any(|b| b.command == "/medic"), "{buttons:?}");
+    c.send(&ClientMsg::Start).await.unwrap();
+    let mut f = Follower::default();
+    let mut said = false;
+    let canonical = usar_core::agents::QuickChat::parse("/medic")
+        .unwrap()
+        .text();
+    let heard = loop {
+        let m = c
+            .recv_within(Duration::from_secs(10))
+            .await
+            .unwrap()
+            .unwrap();
+        if !f.take(&m).unwrap() {
+            continue;
+        }
+        let frame = f.frame.as_ref().unwrap();
+        if !said && frame.step >= 3 {
+            c.send(&ClientMsg::Chat {
+                text: "/medic".into(),
+                to: vec![],
+            })
+            .await
+            .unwrap();
+            said = true;
+        }
+        if let Some(line) = frame.chat.iter().find(|l| l.sender == "eng") {
+            break line.text.clone();
+        }
+    };
+    assert_eq!(heard, canonical);
+    srv.abort();
+}
