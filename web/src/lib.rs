@@ -36,6 +36,8 @@ pub mod camera;
 pub mod graph_scene;
 pub mod hud;
 pub mod keys;
+pub mod lobby;
+pub mod remote;
 pub mod scene;
 pub mod session;
 pub mod shell;

@@ -150,6 +150,18 @@ impl Memory {
         }
     }
 
+    /// Restores what was seen before a reconnection (a server's
+    /// `ServerMsg::Recall`: the object and state channels of each cell when
+    /// last seen). Cells outside the plan are ignored; nothing is in view
+    /// until the next frame.
+    pub fn recall(&mut self, cells: &[(CellIdx, [u8; 2])]) {
+        for &(c, v) in cells {
+            if let Some(slot) = self.last.get_mut(c as usize) {
+                *slot = v;
+            }
+        }
+    }
+
     pub fn seen_cells(&self) -> usize {
         self.last.iter().filter(|l| l[0] != 0).count()
     }
@@ -565,6 +577,24 @@ mod tests {
         f.cell += 1;
         mem.update(&f);
         assert_eq!((mem.prev_pose.0, mem.pose.0), (start, start + 1));
+    }
+
+    #[test]
+    fn recall_restores_what_was_seen_and_ignores_foreign_cells() {
+        let (t, f) = first_frame();
+        let b = t.sim().building();
+        let mut seen = Memory::new(b, t.sim().config().roles);
+        seen.update(&f);
+        let cells: Vec<(CellIdx, [u8; 2])> = (0..b.len())
+            .filter(|&k| seen.last[k][0] != 0)
+            .map(|k| (k as CellIdx, seen.last[k]))
+            .chain([(CellIdx::MAX, [1, 1])])
+            .collect();
+        let mut fresh = Memory::new(b, t.sim().config().roles);
+        fresh.recall(&cells);
+        assert_eq!(fresh.last, seen.last);
+        assert_eq!(fresh.seen_cells(), seen.seen_cells());
+        assert!(fresh.in_view.iter().all(|&v| !v), "nothing is in view yet");
     }
 
     #[test]

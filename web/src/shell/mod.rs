@@ -10,6 +10,7 @@
 //!
 //! [`Clock`] and [`Params`] are pure, so they are tested natively too.
 
+mod backoff;
 mod clock;
 mod params;
 #[cfg(target_arch = "wasm32")]
@@ -17,6 +18,7 @@ mod perf;
 #[cfg(target_arch = "wasm32")]
 mod run;
 
+pub use backoff::Backoff;
 pub use clock::{Clock, MAX_STEPS_PER_FRAME};
 pub use params::Params;
 #[cfg(target_arch = "wasm32")]
