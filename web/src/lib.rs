@@ -41,6 +41,7 @@ pub mod remote;
 pub mod scene;
 pub mod session;
 pub mod shell;
+pub mod spectate;
 
 #[cfg(target_arch = "wasm32")]
 pub mod dom;
