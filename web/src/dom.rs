@@ -50,6 +50,28 @@ pub const STEP_ONCE: &str = "step-once";
 pub const SPEED: &str = "speed";
 /// Which agent the first-person view follows.
 pub const FOLLOW: &str = "follow";
+/// Replay of a log: the step slider (`max`, `value`).
+pub const SEEK: &str = "seek";
+/// Where the watch view's trial comes from (`data-source`: `local`, `live`, `log`).
+pub const WATCH_SOURCE: &str = "watch-source";
+
+// Hosted play.
+/// The connection's state (text; `data-state`: `connecting`, `open`,
+/// `retrying`, `closed`).
+pub const CONN: &str = "conn";
+/// Round trip and ticks behind (text; `data-rtt-ms`, `data-behind`).
+pub const LAG: &str = "lag";
+/// What the server refused or what went wrong, in words (`data-code`).
+pub const NOTICE: &str = "notice";
+/// The lobby panel: seats, seat buttons, the Start and Leave buttons.
+pub const LOBBY: &str = "lobby";
+pub const LEAVE: &str = "leave";
+/// One `li` per seat (`data-role`, `data-state`, `data-me`, `data-ready`).
+pub const LOBBY_SEATS: &str = "lobby-seats";
+pub const LOBBY_NOTE: &str = "lobby-note";
+pub const LOBBY_START: &str = "lobby-start";
+/// Quick-chat buttons (`data-command`).
+pub const QUICK_CHAT: &str = "quick-chat";
 
 // The views.
 /// The canvas both views are drawn into.
@@ -80,9 +102,13 @@ pub const EVAC_C: &str = "evac-c";
 /// The session-log download (`data-lines`, `data-error`).
 pub const DOWNLOAD_LOG: &str = "download-log";
 
+/// The end screen's reason line.
+pub const END_REASON: &str = "end-reason";
+
 /// Classes of [`GAME`] that select a mode's layout (styled in `index.html`).
 pub const WATCH_MODE_CLASS: &str = "watch-mode";
 pub const GRAPH_MODE_CLASS: &str = "graph-mode";
+pub const PLAY_MODE_CLASS: &str = "play-mode";
 
 pub fn window() -> Window {
     web_sys::window().expect("a browser window")
@@ -132,6 +158,86 @@ pub fn add_class(id: &str, class: &str) {
     if let Some(e) = el(id) {
         let _ = e.class_list().add_1(class);
     }
+}
+
+/// Removes every child of the element `id`.
+pub fn clear(id: &str) {
+    if let Some(e) = el(id) {
+        e.set_text_content(None);
+    }
+}
+
+/// Appends a `<button>` labelled `label` (as text) to `parent`, with the
+/// attributes `attrs` (its clicks are handled by a listener on a parent).
+pub fn button(parent: &Element, label: &str, attrs: &[(&str, &str)]) -> Option<Element> {
+    let b = doc().create_element("button").ok()?;
+    let _ = b.set_attribute("type", "button");
+    for (k, v) in attrs {
+        let _ = b.set_attribute(k, v);
+    }
+    b.set_text_content(Some(label));
+    let _ = parent.append_child(&b);
+    Some(b)
+}
+
+/// The attribute `name` of the element an event came from.
+pub fn target_attr(ev: &web_sys::Event, name: &str) -> Option<String> {
+    ev.target()?.dyn_into::<Element>().ok()?.get_attribute(name)
+}
+
+/// `sessionStorage[key]` (per tab; survives a reload).
+pub fn session_get(key: &str) -> Option<String> {
+    window().session_storage().ok()??.get_item(key).ok()?
+}
+
+pub fn session_set(key: &str, value: &str) {
+    if let Ok(Some(s)) = window().session_storage() {
+        let _ = s.set_item(key, value);
+    }
+}
+
+pub fn session_remove(key: &str) {
+    if let Ok(Some(s)) = window().session_storage() {
+        let _ = s.remove_item(key);
+    }
+}
+
+/// The WebSocket URL of `path` on the page's own origin (`wss:` when the page
+/// is `https:`).
+pub fn ws_url(path: &str) -> String {
+    let loc = window().location();
+    let scheme = match loc.protocol().as_deref() {
+        Ok("https:") => "wss:",
+        _ => "ws:",
+    };
+    format!("{scheme}//{}{path}", loc.host().unwrap_or_default())
+}
+
+/// Fetches `url` as text (an error names the URL and the HTTP status).
+pub async fn fetch_text(url: &str) -> Result<String, String> {
+    use wasm_bindgen_futures::JsFuture;
+    let fail = |e: JsValue| {
+        format!(
+            "fetching {url}: {}",
+            e.as_string().unwrap_or_else(|| format!("{e:?}"))
+        )
+    };
+    let resp = JsFuture::from(window().fetch_with_str(url))
+        .await
+        .map_err(fail)?;
+    let resp: web_sys::Response = resp.dyn_into().map_err(fail)?;
+    if !resp.ok() {
+        return Err(format!(
+            "fetching {url}: HTTP {} {}",
+            resp.status(),
+            resp.status_text()
+        ));
+    }
+    let text = JsFuture::from(resp.text().map_err(fail)?)
+        .await
+        .map_err(fail)?;
+    text.as_string()
+        .ok_or_else(|| format!("fetching {url}: the body is not text"))
 }
 
 /// Page time in milliseconds (`performance.now()`).

@@ -52,6 +52,8 @@ pub mod gpu;
 #[cfg(target_arch = "wasm32")]
 mod pages;
 #[cfg(target_arch = "wasm32")]
+pub mod participant;
+#[cfg(target_arch = "wasm32")]
 pub mod render;
 
 #[cfg(target_arch = "wasm32")]

@@ -4,6 +4,7 @@
 //! a page, and pages do not import each other.
 
 mod graph;
+mod play;
 mod solo;
 mod watch;
 
@@ -15,6 +16,7 @@ use crate::shell::Params;
 pub fn start(p: Params) {
     match p.mode.as_str() {
         "solo" => solo::start(p),
+        "play" => play::start(p),
         "watch" => watch::start(p),
         "graph" => graph::start(p),
         mode => {
@@ -22,7 +24,7 @@ pub fn start(p: Params) {
                 dom::set_text(
                     START_NOTE,
                     &format!(
-                        "Mode \u{201c}{mode}\u{201d} is not available; modes: solo, watch, graph."
+                        "Mode \u{201c}{mode}\u{201d} is not available; modes: solo, play, watch, graph."
                     ),
                 );
             }

@@ -8,7 +8,10 @@
 //! `Page::draw`, and times the frame. The shell knows no simulation: it
 //! depends on `crate::dom` and, for the canvas, on `crate::gfx`.
 //!
-//! [`Clock`] and [`Params`] are pure, so they are tested natively too.
+//! `Socket` is the WebSocket to the page's own server (hosted play, the live
+//! watch view), with its reconnection [`Backoff`].
+//!
+//! [`Clock`], [`Backoff`] and [`Params`] are pure, so they are tested natively too.
 
 mod backoff;
 mod clock;
@@ -17,9 +20,13 @@ mod params;
 mod perf;
 #[cfg(target_arch = "wasm32")]
 mod run;
+#[cfg(target_arch = "wasm32")]
+mod socket;
 
 pub use backoff::Backoff;
 pub use clock::{Clock, MAX_STEPS_PER_FRAME};
 pub use params::Params;
 #[cfg(target_arch = "wasm32")]
 pub use run::{Page, fail, gfx, launch, status, url_params};
+#[cfg(target_arch = "wasm32")]
+pub use socket::{Socket, SocketEvent};
