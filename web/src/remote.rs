@@ -319,10 +319,7 @@ pub fn refusal(code: ErrorCode, message: &str, joined: bool, team: &str, ours: u
         ErrorCode::RoleTaken if joined => {
             (format!("That seat is taken ({message})."), Then::Continue)
         }
-        ErrorCode::RoleTaken => (
-            format!("That seat is taken ({message}). Join without a role to take any free seat."),
-            Then::Stop,
-        ),
+        ErrorCode::RoleTaken => (format!("That seat is taken: {message}."), Then::Stop),
         ErrorCode::Ended => (format!("{team}'s mission is over."), Then::Stop),
         ErrorCode::UnknownTeam => (format!("There is no such team ({message})."), Then::Stop),
         ErrorCode::UnknownSession => (

@@ -26,11 +26,13 @@ use std::rc::Rc;
 use usar_core::catalog::Catalog;
 use usar_core::grid::GridConfig;
 use usar_core::log::StopReason;
-use usar_core::protocol::{ClientMsg, MAX_CHAT_CHARS, PROTOCOL_VERSION};
+use usar_core::protocol::{ClientMsg, ErrorCode, MAX_CHAT_CHARS, PROTOCOL_VERSION};
 use usar_core::role::Role;
 
 /// How often the page measures the round trip (ms).
 const PING_MS: f64 = 2000.0;
+/// How often a resumed hello is tried while the seat is still open elsewhere.
+const REHELLO_TRIES: u32 = 4;
 
 struct Play {
     join: Join,
@@ -52,6 +54,11 @@ struct Play {
     /// Page time of the latest frame, and the time between ticks.
     last_frame_at: f64,
     step_ms: f64,
+    /// A resumed hello refused because the seat is still open elsewhere (the
+    /// old page of a reload may not have closed yet): when to say hello
+    /// again, and how many times it was tried.
+    rehello_at: Option<f64>,
+    rehello_tries: u32,
     /// The lobby as last drawn (seats, started).
     lobby_drawn: Option<(Vec<usar_core::protocol::SeatInfo>, bool, Option<Role>)>,
 }
@@ -136,6 +143,7 @@ impl Play {
                 };
                 dom::session_set(&self.token_key, &w.resume);
                 self.socket.backoff.reset();
+                self.rehello_tries = 0;
                 self.step_ms = 250.0 / w.speed.max(1) as f64;
                 dom::set_text(ROLE, w.role.name());
                 dom::set_attr(ROLE, "data-role", w.role.name());
@@ -209,6 +217,19 @@ impl Play {
                 self.stopped = Some("the mission is over".to_string());
                 conn("closed", "the mission is over");
                 true
+            }
+            Update::Refused(r)
+                if r.code == ErrorCode::RoleTaken
+                    && self.remote.welcome.is_none()
+                    && self.token().is_some()
+                    && self.rehello_tries < REHELLO_TRIES =>
+            {
+                // Our own seat, still open in the page we reloaded from (or
+                // in another tab): try again shortly, then believe it.
+                self.rehello_tries += 1;
+                self.rehello_at = Some(now + 1000.0);
+                conn("open", &format!("{} Trying again\u{2026}", r.text));
+                false
             }
             Update::Refused(r) => {
                 notice(&r.text, &format!("{:?}", r.code));
@@ -318,6 +339,15 @@ impl Page for Play {
         }
         for ev in self.socket.poll() {
             changed |= self.take(ev, now);
+        }
+        if let Some(at) = self.rehello_at
+            && now >= at
+        {
+            self.rehello_at = None;
+            let hello = self.join.hello(self.token().as_deref());
+            if !self.send(&hello) {
+                self.connect();
+            }
         }
         if let Some(at) = self.socket.retry_at() {
             let left = ((at - now) / 1000.0).ceil().max(0.0);
@@ -441,6 +471,8 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
         last_ping: f64::NEG_INFINITY,
         last_frame_at: 0.0,
         step_ms: 250.0,
+        rehello_at: None,
+        rehello_tries: 0,
         lobby_drawn: None,
     };
     shell::status("connecting", 0, "connecting");
