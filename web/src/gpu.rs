@@ -13,6 +13,40 @@ pub struct Gpu {
     pub backend: &'static str,
 }
 
+/// How long the WebGPU probe waits for an adapter before WebGL2 is used.
+const WEBGPU_PROBE_MS: i32 = 2000;
+
+/// Whether `navigator.gpu.requestAdapter()` gives an adapter within `ms`.
+async fn webgpu_answers(ms: i32) -> bool {
+    use js_sys::{Array, Function, Promise, Reflect};
+    use wasm_bindgen::{JsCast, JsValue};
+    let Some(window) = web_sys::window() else {
+        return false;
+    };
+    let gpu = Reflect::get(&window, &"navigator".into())
+        .and_then(|n| Reflect::get(&n, &"gpu".into()))
+        .unwrap_or(JsValue::UNDEFINED);
+    if gpu.is_undefined() || gpu.is_null() {
+        return false;
+    }
+    let request = Reflect::get(&gpu, &"requestAdapter".into())
+        .ok()
+        .and_then(|f| f.dyn_into::<Function>().ok())
+        .and_then(|f| f.call0(&gpu).ok())
+        .and_then(|p| p.dyn_into::<Promise>().ok());
+    let Some(request) = request else {
+        return false;
+    };
+    let timeout = Promise::new(&mut |resolve, _| {
+        let _ = window.set_timeout_with_callback_and_timeout_and_arguments_0(&resolve, ms);
+    });
+    let race = Promise::race(&Array::of2(&request, &timeout));
+    match wasm_bindgen_futures::JsFuture::from(race).await {
+        Ok(adapter) => !adapter.is_undefined() && !adapter.is_null(),
+        Err(_) => false,
+    }
+}
+
 impl Gpu {
     /// Sets up a surface on `canvas`. `allow_webgpu = false` forces WebGL2 (tests).
     pub async fn new(canvas: HtmlCanvasElement, allow_webgpu: bool) -> Result<Gpu, String> {
@@ -23,7 +57,13 @@ impl Gpu {
         } else {
             wgpu::Backends::GL
         };
-        let instance = wgpu::util::new_instance_with_webgpu_detection(desc).await;
+        // wgpu's own detection awaits `navigator.gpu.requestAdapter()` with no
+        // limit; in a headless Chromium running several pages it sometimes
+        // never answers after a reload, which left the page loading forever.
+        if allow_webgpu && !webgpu_answers(WEBGPU_PROBE_MS).await {
+            desc.backends.remove(wgpu::Backends::BROWSER_WEBGPU);
+        }
+        let instance = wgpu::Instance::new(desc);
         let surface = instance
             .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
             .map_err(|e| format!("create_surface: {e}"))?;
