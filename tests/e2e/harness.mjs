@@ -13,9 +13,39 @@ import { chromium } from 'playwright-core';
 
 export const root = join(dirname(fileURLToPath(import.meta.url)), '..', '..');
 export const artifacts = join(root, 'tests', 'artifacts');
-/** Filled in by `before`: the server's base URL, the browser context and the usar binary. */
-export const ctx = { base: '', browser: null, bin: '' };
+/**
+ * Filled in by `before`: the server's base URL, the browser context, the usar binary and
+ * the server's data directory (`--data`: session logs under `sessions/`).
+ */
+export const ctx = { base: '', browser: null, bin: '', data: '' };
 let server, profile;
+/** Browsers started by `launchBrowser`, closed in `after`. */
+const extraBrowsers = [];
+
+const chromiumArgs = [
+  '--headless', '--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage',
+  '--disable-background-networking', '--disable-component-update', '--disable-sync',
+  '--no-first-run', '--enable-unsafe-swiftshader', '--use-angle=swiftshader',
+];
+
+/**
+ * Another Chromium, for tests that need several browser contexts (each with its own
+ * storage, like separate people); closed after the tests.
+ */
+export async function launchBrowser() {
+  const b = await chromium.launch({ executablePath: '/usr/bin/chromium', headless: true, args: chromiumArgs });
+  extraBrowsers.push(b);
+  return b;
+}
+
+/** A page in browser context `context` at `path`, collecting errors into `errors`. */
+export async function openIn(context, path, errors = []) {
+  const page = await context.newPage();
+  page.on('pageerror', (e) => errors.push(String(e)));
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await page.goto(ctx.base + path);
+  return page;
+}
 
 function freePort() {
   return new Promise((resolve, reject) => {
@@ -38,7 +68,11 @@ before(async () => {
   ctx.bin = bin;
   assert.ok(existsSync(join(root, 'static', 'pkg', 'usar_web_bg.wasm')), 'run scripts/build-web.sh first');
   const port = await freePort();
-  server = spawn(bin, ['serve', '--port', String(port), '--dir', root], { stdio: ['ignore', 'pipe', 'inherit'] });
+  // The trial server keeps its session logs in a temporary --data directory and lists
+  // its live sessions (--spectate) for the spectator tests.
+  ctx.data = mkdtempSync(join(tmpdir(), 'usar-e2e-data-'));
+  const args = ['serve', '--port', String(port), '--dir', root, '--data', ctx.data, '--spectate'];
+  server = spawn(bin, args, { stdio: ['ignore', 'pipe', 'inherit'] });
   ctx.base = await new Promise((resolve, reject) => {
     let out = '';
     server.stdout.on('data', (d) => {
@@ -56,19 +90,17 @@ before(async () => {
     headless: true,
     acceptDownloads: true,
     viewport: { width: 1200, height: 700 },
-    args: [
-      '--headless', '--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync',
-      '--no-first-run', '--enable-unsafe-swiftshader', '--use-angle=swiftshader',
-    ],
+    args: chromiumArgs,
   });
   mkdirSync(artifacts, { recursive: true });
 });
 
 after(async () => {
+  for (const b of extraBrowsers) await b.close().catch(() => {});
   await ctx.browser?.close();
   server?.kill();
   if (profile) rmSync(profile, { recursive: true, force: true });
+  if (ctx.data) rmSync(ctx.data, { recursive: true, force: true });
 });
 
 export const attr = (page, sel, name) => page.locator(sel).getAttribute(name);

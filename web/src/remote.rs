@@ -132,8 +132,10 @@ pub enum Update {
 
 /// A participant's view of the server: everything the page knows about the
 /// trial, all of it from server messages.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Remote {
+    /// The protocol version the page claims (named in a mismatch's text).
+    pub protocol: u32,
     pub welcome: Option<Welcome>,
     /// The lobby: who holds which seat, in seat order.
     pub seats: Vec<SeatInfo>,
@@ -144,9 +146,29 @@ pub struct Remote {
     nonce: u32,
 }
 
+impl Default for Remote {
+    fn default() -> Remote {
+        Remote::claiming(PROTOCOL_VERSION)
+    }
+}
+
 impl Remote {
     pub fn new() -> Remote {
         Remote::default()
+    }
+
+    /// A page that claims protocol version `protocol` (its own,
+    /// [`PROTOCOL_VERSION`], except in a test of a version mismatch).
+    pub fn claiming(protocol: u32) -> Remote {
+        Remote {
+            protocol,
+            welcome: None,
+            seats: Vec::new(),
+            frame: None,
+            ended: None,
+            lag: None,
+            nonce: 0,
+        }
     }
 
     /// Takes in one text message from the server, received at page time
@@ -238,7 +260,7 @@ impl Remote {
                     &message,
                     self.welcome.is_some(),
                     team,
-                    PROTOCOL_VERSION,
+                    self.protocol,
                 ))
             }
         }
@@ -430,7 +452,8 @@ mod tests {
     /// What a server sends seat 0 of a running trial, as text: a whole frame,
     /// then a delta per tick; the page's frames and memory follow exactly,
     /// and its memory is what a memory fed the true frames holds.
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn frames_and_deltas_from_the_wire_rebuild_every_frame() {
         let mut t = trial(120);
         let plan = Catalog::shared().plan("saturn-a", "full").unwrap().building;
@@ -481,7 +504,8 @@ mod tests {
 
     /// A delta that does not fit is an error the page can show; the frame is
     /// dropped (a reconnection brings a whole one) rather than left wrong.
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn a_delta_that_does_not_fit_breaks_the_view() {
         let mut t = trial(20);
         let f0 = t.frame(0).unwrap();
@@ -512,7 +536,8 @@ mod tests {
 
     /// After a resume the recalled cells restore the memory: the map shows
     /// what was seen before the reload.
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn a_recall_restores_the_memory_of_a_reloaded_page() {
         let mut t = trial(40);
         let plan = Catalog::shared().plan("saturn-a", "full").unwrap().building;
@@ -553,7 +578,8 @@ mod tests {
         );
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn lobby_roles_pong_and_end() {
         let mut r = Remote::new();
         assert_eq!(r.roles(), Role::ALL);
@@ -608,7 +634,8 @@ mod tests {
         assert!(!r.playing());
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn refusals_say_what_happened_and_what_next() {
         let r = refusal(
             ErrorCode::VersionMismatch,
@@ -652,6 +679,21 @@ mod tests {
             refusal(ErrorCode::NotJoined, "x", true, "T", 2).then,
             Then::Reconnect
         );
+        // The version named is the one the page claims.
+        let mut old = Remote::claiming(1);
+        let e = ServerMsg::Error {
+            code: ErrorCode::VersionMismatch,
+            message: "this page speaks protocol 1 and the server 2: reload the page".into(),
+        };
+        let Update::Refused(r) = old.receive(&e.encode(), 0.0) else {
+            panic!()
+        };
+        assert!(
+            r.text
+                .starts_with("This page speaks protocol version 1; the server speaks version 2."),
+            "{}",
+            r.text
+        );
         // Through the wire, the team named is the one the page joined.
         let mut remote = Remote::new();
         remote.take(welcome(), 0.0);
@@ -665,7 +707,8 @@ mod tests {
         assert_eq!(r.text, "Team \u{201c}E2E\u{201d}'s mission is over.");
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn one_input_per_tick_stamped_with_its_frame() {
         let mut i = Inputs::default();
         let fwd: AgentInput = Action::Forward1.into();
@@ -698,7 +741,8 @@ mod tests {
         assert!(i.press(11, fwd).is_some());
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn the_hello_names_the_team_the_seat_and_the_token() {
         let j = Join {
             team: "E2E".into(),

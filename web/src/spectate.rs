@@ -212,7 +212,8 @@ mod tests {
         (t, lines)
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn a_log_played_step_by_step_and_seeked_reaches_the_recorded_state() {
         let (t, lines) = logged(160);
         let chats = lines
@@ -253,7 +254,8 @@ mod tests {
     }
 
     /// A live stream comes in batches; the playback follows it to the end.
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn a_stream_in_batches_is_followed() {
         let (t, lines) = logged(40);
         let mut p = Playback::new();
@@ -273,7 +275,8 @@ mod tests {
         );
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn a_broken_log_is_an_error_not_a_panic() {
         let (_, mut lines) = logged(10);
         // A lost state line: the next one is a step ahead of the replay.
@@ -297,7 +300,8 @@ mod tests {
 
     /// The spectator's frame of an agent is the trial's own frame of it, as far
     /// as the views go (pose, observation, markers).
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn agent_frames_from_the_whole_simulator_match_the_trials() {
         let (mut t, _) = logged(30);
         let vis = visibility(t.sim());

@@ -317,6 +317,9 @@ impl Play {
             let reason = match reason {
                 Some(StopReason::Completed) | None => "The mission clock ran out.",
                 Some(StopReason::Aborted) => "The mission was stopped early.",
+                Some(StopReason::Interrupted) => {
+                    "The server was interrupted; the mission ended there."
+                }
             };
             dom::set_text(END_REASON, reason);
             dom::set_attr(END, "data-score", &score.to_string());
@@ -459,9 +462,9 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
     };
     let mut play = Play {
         token_key: format!("usar-resume-{}", p.team),
+        remote: Remote::claiming(join.protocol),
         join,
         socket: Socket::new("/ws"),
-        remote: Remote::new(),
         inputs: Inputs::default(),
         view: None,
         view_mission: String::new(),

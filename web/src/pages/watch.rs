@@ -271,7 +271,7 @@ impl Watch {
                         changed = true;
                     }
                     Ok(ServerMsg::Error { code, message }) => {
-                        let r = remote::refusal(code, &message, false, "", PROTOCOL_VERSION);
+                        let r = remote::refusal(code, &message, false, "", live.protocol);
                         notice(&r.text, &format!("{code:?}"));
                         if matches!(r.then, Then::Stop) {
                             live.stopped = Some(r.text.clone());
