@@ -28,6 +28,10 @@ pub struct BenchConfig {
     pub secs: u64,
     pub warmup_secs: u64,
     pub mission: String,
+    /// Ticks per 250 ms (1: real time; more runs a whole mission sooner).
+    pub speed: u32,
+    /// Start with the two-minute planning stage.
+    pub planning: bool,
     /// Where the session logs go (a temporary directory is made if `None`).
     pub data: Option<PathBuf>,
 }
@@ -47,8 +51,26 @@ pub struct BenchReport {
     pub max_tick_lateness_ms: f64,
     /// WebSocket text received per client per second, as the clients count it.
     pub bytes_per_client_per_sec: f64,
+    /// The same per second of mission time (250 ms per tick), whatever the speed.
+    pub bytes_per_client_per_mission_sec: f64,
+    /// Sessions whose mission ended during the measurement.
+    pub sessions_ended: u64,
+    /// Bots that stopped before the end (the first one's reason goes to
+    /// stderr): a server that drops slow clients shows here.
+    pub bots_dropped: u64,
     pub measured_secs: f64,
     pub worker_threads: usize,
+    /// Resident memory of the process (server and bots) at the end, MB
+    /// (Linux; `null` elsewhere).
+    pub rss_mb: Option<f64>,
+}
+
+/// The process's resident set size, from `/proc/self/status`.
+fn rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 /// Runs the benchmark on a runtime of its own (all cores).
@@ -76,11 +98,13 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
     };
     let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), data);
     config.max_sessions = cfg.teams + 1;
+    config.max_speed = cfg.speed.max(1);
     let server = start(config).await?;
     let addr = server.addr;
     let received = Arc::new(AtomicU64::new(0));
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let mut bots = Vec::new();
+    let dropped = Arc::new(AtomicU64::new(0));
     // Connect in waves so the listener's backlog never overflows.
     for t in 0..cfg.teams {
         for (k, role) in Role::ALL.iter().enumerate() {
@@ -88,16 +112,23 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
             let options = TeamOptions {
                 mission: Some(cfg.mission.clone()),
                 seed: Some(t as u64),
-                speed: Some(1),
-                planning: Some(false),
+                speed: Some(cfg.speed),
+                planning: Some(cfg.planning),
                 mission_steps: Some(3600),
             };
             let received = received.clone();
             let stop = stop.clone();
+            let dropped = dropped.clone();
             let seed = (t * 3 + k) as u64;
             let role = *role;
             bots.push(tokio::spawn(async move {
-                bot(addr, team, role, options, seed, received, stop).await
+                let r = bot(addr, team, role, options, seed, received, stop).await;
+                if let Err(e) = &r
+                    && dropped.fetch_add(1, Relaxed) == 0
+                {
+                    eprintln!("a bot stopped: {e:#}");
+                }
+                r
             }));
         }
         if t % 50 == 49 {
@@ -116,7 +147,13 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
     tokio::time::sleep(Duration::from_secs(cfg.secs)).await;
     let measured = t0.elapsed().as_secs_f64();
     let snap = server.stats().snapshot();
+    let rss = rss_mb();
     let bytes = received.load(Relaxed) - before;
+    let ended = server
+        .sessions()
+        .iter()
+        .filter(|s| s.state == "ended")
+        .count() as u64;
     stop.store(true, Relaxed);
     for b in bots {
         b.abort();
@@ -133,8 +170,14 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
         p99_tick_lateness_ms: snap.p99_tick_lateness_ms,
         max_tick_lateness_ms: snap.max_tick_lateness_ms,
         bytes_per_client_per_sec: bytes as f64 / measured / connections as f64,
+        bytes_per_client_per_mission_sec: bytes as f64
+            / (snap.ticks.max(1) as f64 / f64::from(usar_core::grid::HZ))
+            / 3.0,
+        sessions_ended: ended,
+        bots_dropped: dropped.load(Relaxed),
         measured_secs: measured,
         worker_threads: 0,
+        rss_mb: rss,
     })
 }
 
@@ -158,8 +201,14 @@ async fn bot(
         let Some(m) = c.recv().await? else { break };
         received.fetch_add(c.bytes_in - counted, Relaxed);
         counted = c.bytes_in;
-        if matches!(m, ServerMsg::Ended { .. }) {
-            break;
+        match &m {
+            ServerMsg::Ended { .. } => break,
+            ServerMsg::Lobby { seats }
+                if seats[role as usize].ai && !seats[role as usize].connected =>
+            {
+                anyhow::bail!("the server handed the {} seat to an AI", role.name())
+            }
+            _ => {}
         }
         if follower.take(&m)? {
             let f = follower.frame.as_ref().expect("a frame was taken");
