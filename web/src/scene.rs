@@ -271,6 +271,8 @@ const L_PLAN: f32 = 0.0;
 const L_SEEN: f32 = 0.1;
 const L_MARK: f32 = 0.2;
 const L_SELF: f32 = 0.3;
+/// Size of a teammate's tile on the map.
+pub const TEAMMATE_TILE: f32 = 1.2;
 
 fn tile(x: f32, z: f32, layer: f32, s: f32, c: [f32; 3]) -> Instance {
     Instance {
@@ -282,7 +284,9 @@ fn tile(x: f32, z: f32, layer: f32, s: f32, c: [f32; 3]) -> Instance {
 
 /// Boxes of the top-down map: the building plan `b`, what the participant
 /// has seen (greyed when out of view), the markers of the shared map in the
-/// frame `f` (coloured by their placer's role), and the participant's pose.
+/// frame `f` (coloured by their placer's role), the teammates in view now
+/// (the frame's agent channel, in their role's colour) and the
+/// participant's pose.
 pub fn map(b: &Building, mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>) {
     out.clear();
     let w = b.width;
@@ -312,6 +316,12 @@ pub fn map(b: &Building, mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>)
     for &(c, m) in &f.obs.markers {
         let (x, z) = cell_xz(w, c);
         out.push(tile(x, z, L_MARK, 0.7, marker_colour(&mem.roles, m)));
+    }
+    for (&c, e) in f.obs.cells.iter().zip(&f.obs.contents) {
+        if e[AGENT] != 0 && c != f.cell {
+            let (x, z) = cell_xz(w, c);
+            out.push(tile(x, z, L_SELF, TEAMMATE_TILE, role_colour(e[AGENT])));
+        }
     }
     let (x, z) = cell_xz(w, f.cell);
     let (dr, dc) = f.dir.delta();
@@ -595,6 +605,39 @@ mod tests {
         assert_eq!(fresh.last, seen.last);
         assert_eq!(fresh.seen_cells(), seen.seen_cells());
         assert!(fresh.in_view.iter().all(|&v| !v), "nothing is in view yet");
+    }
+
+    #[test]
+    fn the_map_shows_teammates_in_view_only() {
+        let (t, mut f) = first_frame();
+        let b = t.sim().building();
+        let mut mem = Memory::new(b, t.sim().config().roles);
+        let teammate = |boxes: &[Instance]| {
+            boxes
+                .iter()
+                .filter(|i| i.size[0] == TEAMMATE_TILE)
+                .map(|i| (i.center, i.color))
+                .collect::<Vec<_>>()
+        };
+        for e in &mut f.obs.contents {
+            e[AGENT] = 0;
+        }
+        mem.update(&f);
+        let mut boxes = Vec::new();
+        map(b, &mem, &f, &mut boxes);
+        assert!(teammate(&boxes).is_empty());
+        // The engineer (agent code 2) stands on the last cell in view.
+        let k = f.obs.cells.len() - 1;
+        let c = f.obs.cells[k];
+        assert_ne!(c, f.cell);
+        f.obs.contents[k][AGENT] = 2;
+        map(b, &mem, &f, &mut boxes);
+        let (x, z) = cell_xz(b.width, c);
+        assert_eq!(
+            teammate(&boxes),
+            [([x, L_SELF, z], rgba(role_colour(2)))],
+            "one engineer-coloured tile on its cell"
+        );
     }
 
     #[test]
