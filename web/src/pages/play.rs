@@ -390,6 +390,12 @@ impl Page for Play {
         }
     }
 
+    /// The server waits for a hello and the pings; a hidden tab still
+    /// answers them.
+    fn background(&self) -> bool {
+        true
+    }
+
     fn draw(&mut self) -> bool {
         let (Some(v), Some(f)) = (self.view.as_mut(), self.remote.frame.as_ref()) else {
             return false;

@@ -24,7 +24,18 @@ pub trait Page: 'static {
     fn hud(&mut self);
     /// Draws the views; true if a frame was presented.
     fn draw(&mut self) -> bool;
+    /// Whether the page must keep advancing while the browser sends it no
+    /// animation frames (a hidden tab): a page on a server's socket must
+    /// answer it; a page running its own trial pauses instead.
+    fn background(&self) -> bool {
+        false
+    }
 }
+
+/// How often a page that runs in the background is advanced while no
+/// animation frame comes (ms), and after how long without one.
+const BACKGROUND_TICK_MS: i32 = 250;
+const BACKGROUND_AFTER_MS: f64 = 1000.0;
 
 /// Shows the game screen, then runs `setup` (which builds the page and
 /// installs its event handlers) and drives the page it returns every animation
@@ -40,13 +51,36 @@ pub fn launch<P: Page>(setup: impl Future<Output = Result<Rc<RefCell<P>>, String
     });
 }
 
-/// Calls `page` on every animation frame, timing each into `#perf`.
+/// Calls `page` on every animation frame, timing each into `#perf`; a
+/// page that runs in the background ([`Page::background`]) is also advanced
+/// by a timer while the animation frames stop.
 fn animate<P: Page>(page: Rc<RefCell<P>>) {
     type Cb = Closure<dyn FnMut(f64)>;
     let slot: Rc<RefCell<Option<Cb>>> = Rc::new(RefCell::new(None));
     let next = slot.clone();
     let mut perf = FramePerf::default();
+    let last_frame = Rc::new(std::cell::Cell::new(dom::now()));
+    if page.borrow().background() {
+        let (page, last_frame) = (page.clone(), last_frame.clone());
+        let tick = Closure::<dyn FnMut()>::new(move || {
+            let now = dom::now();
+            if now - last_frame.get() < BACKGROUND_AFTER_MS {
+                return;
+            }
+            let mut p = page.borrow_mut();
+            if p.advance(now) {
+                p.refresh();
+                p.hud();
+            }
+        });
+        let _ = dom::window().set_interval_with_callback_and_timeout_and_arguments_0(
+            tick.as_ref().unchecked_ref(),
+            BACKGROUND_TICK_MS,
+        );
+        tick.forget();
+    }
     *slot.borrow_mut() = Some(Closure::new(move |t: f64| {
+        last_frame.set(dom::now());
         frame(&mut *page.borrow_mut(), &mut perf, t);
         if let Some(cb) = next.borrow().as_ref() {
             let _ = dom::window().request_animation_frame(cb.as_ref().unchecked_ref());
