@@ -109,6 +109,8 @@ pub const END_REASON: &str = "end-reason";
 pub const WATCH_MODE_CLASS: &str = "watch-mode";
 pub const GRAPH_MODE_CLASS: &str = "graph-mode";
 pub const PLAY_MODE_CLASS: &str = "play-mode";
+/// Hosted play before the mission starts (the lobby in the middle).
+pub const LOBBY_CLASS: &str = "in-lobby";
 
 pub fn window() -> Window {
     web_sys::window().expect("a browser window")
@@ -151,6 +153,12 @@ pub fn show(id: &str, visible: bool) {
         } else {
             e.set_attribute("hidden", "")
         };
+    }
+}
+
+pub fn remove_class(id: &str, class: &str) {
+    if let Some(e) = el(id) {
+        let _ = e.class_list().remove_1(class);
     }
 }
 

@@ -54,16 +54,18 @@ pub fn rows(seats: &[SeatInfo], me: Option<Role>, started: bool) -> Vec<SeatRow>
     seats
         .iter()
         .map(|s| {
+            // Before the start a seat without a person is free (an AI
+            // teammate takes it only if the mission starts that way).
             let state = match (&s.name, s.ai, s.connected) {
                 (Some(_), _, true) => "connected",
                 (Some(_), true, false) => "ai",
                 (Some(_), false, false) => "disconnected",
-                (None, true, _) => "ai",
-                (None, false, _) => "free",
+                (None, true, _) if started => "ai",
+                (None, _, _) => "free",
             };
             let who = match &s.name {
                 Some(n) => n.clone(),
-                None if s.ai => "AI teammate".to_string(),
+                None if state == "ai" => "AI teammate".to_string(),
                 None => "free".to_string(),
             };
             let mine = me == Some(s.role);
@@ -166,6 +168,15 @@ mod tests {
         assert!(r[1].can_take);
         assert_eq!(r[2].text(), "transporter: Cy (disconnected)");
         assert!(!r[2].can_take, "a held seat cannot be taken");
+        // A seat an AI teammate would take at the start is still free before it.
+        let mut s = lobby();
+        s[1].ai = true;
+        let r = rows(&s, Some(Role::Medic), false);
+        assert_eq!(
+            (r[1].state, r[1].text().as_str()),
+            ("free", "engineer: free")
+        );
+        assert!(r[1].can_take);
         // Once the mission runs, nobody moves; a dropped-out seat is the AI's.
         let mut s = lobby();
         s[2].ai = true;

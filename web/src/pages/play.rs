@@ -14,7 +14,8 @@
 
 use crate::dom::{
     self, AI_NOTE, CHAT_INPUT, CONN, DOWNLOAD_LOG, END, END_REASON, GAME, LAG, LEAVE, LOBBY,
-    LOBBY_NOTE, LOBBY_SEATS, LOBBY_START, MISSION, NOTICE, PLAY_MODE_CLASS, QUICK_CHAT, ROLE,
+    LOBBY_CLASS, LOBBY_NOTE, LOBBY_SEATS, LOBBY_START, MISSION, NOTICE, PLAY_MODE_CLASS,
+    QUICK_CHAT, ROLE,
 };
 use crate::gfx::Gfx;
 use crate::lobby;
@@ -300,6 +301,12 @@ impl Play {
         }
         dom::set_text(LOBBY_NOTE, &lobby::note(&self.remote.seats, started));
         dom::show(LOBBY_START, !started);
+        // Before the start the lobby is the page: it sits in the middle.
+        if started {
+            dom::remove_class(GAME, LOBBY_CLASS);
+        } else {
+            dom::add_class(GAME, LOBBY_CLASS);
+        }
     }
 
     /// The mission's end: the end screen from the server's `Ended` (or the
