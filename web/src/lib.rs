@@ -36,9 +36,12 @@ pub mod camera;
 pub mod graph_scene;
 pub mod hud;
 pub mod keys;
+pub mod lobby;
+pub mod remote;
 pub mod scene;
 pub mod session;
 pub mod shell;
+pub mod spectate;
 
 #[cfg(target_arch = "wasm32")]
 pub mod dom;
@@ -48,6 +51,8 @@ pub mod gfx;
 pub mod gpu;
 #[cfg(target_arch = "wasm32")]
 mod pages;
+#[cfg(target_arch = "wasm32")]
+pub mod participant;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
 
