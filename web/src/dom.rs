@@ -210,6 +210,11 @@ pub fn session_remove(key: &str) {
     }
 }
 
+/// `key=value` as a URL query argument, the value percent-encoded.
+pub fn query_arg(key: &str, value: &str) -> String {
+    format!("{key}={}", js_sys::encode_uri_component(value))
+}
+
 /// The WebSocket URL of `path` on the page's own origin (`wss:` when the page
 /// is `https:`).
 pub fn ws_url(path: &str) -> String {

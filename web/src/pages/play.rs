@@ -477,7 +477,9 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
         token_key: format!("usar-resume-{}", p.team),
         remote: Remote::claiming(join.protocol),
         join,
-        socket: Socket::new("/ws"),
+        // The team code in the URL lets a proxy route every member of a
+        // team to the same server (docs/hosting.md); the server reads the hello.
+        socket: Socket::new(&format!("/ws?{}", dom::query_arg("team", &p.team))),
         inputs: Inputs::default(),
         view: None,
         view_mission: String::new(),

@@ -531,7 +531,8 @@ async fn source(p: &Params) -> Result<(Source, Session, String), String> {
         for el in [SPEED, SEEK] {
             dom::show(el, false);
         }
-        let mut socket = Socket::new("/ws");
+        // The session id in the URL lets a proxy route by instance.
+        let mut socket = Socket::new(&format!("/ws?{}", dom::query_arg("session", id)));
         socket.connect();
         conn("connecting", &format!("connecting to session {id}\u{2026}"));
         let live = Live {
