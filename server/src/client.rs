@@ -9,6 +9,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::net::TcpStream;
 use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::tungstenite::protocol::WebSocketConfig;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 use usar_core::protocol::{ClientMsg, PROTOCOL_VERSION, ServerMsg, TeamOptions};
 use usar_core::role::Role;
@@ -24,7 +25,9 @@ pub struct Client {
 
 impl Client {
     pub async fn connect(addr: SocketAddr) -> Result<Client> {
-        let (ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        let config = WebSocketConfig::default().read_buffer_size(crate::READ_BUFFER);
+        let url = format!("ws://{addr}/ws");
+        let (ws, _) = tokio_tungstenite::connect_async_with_config(url, Some(config), false)
             .await
             .with_context(|| format!("connecting to ws://{addr}/ws"))?;
         Ok(Client { ws, bytes_in: 0 })

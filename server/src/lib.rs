@@ -52,6 +52,9 @@ use usar_core::protocol::{ErrorCode, MAX_MESSAGE_BYTES, TeamOptions};
 pub use stats::{Snapshot, Stats};
 pub use store::Recovered;
 
+/// WebSocket read buffer, per connection (messages are a few hundred bytes).
+pub(crate) const READ_BUFFER: usize = 8 * 1024;
+
 /// How a server runs.
 #[derive(Clone, Debug)]
 pub struct Config {
@@ -200,7 +203,10 @@ fn router(shared: Arc<Shared>) -> Router {
 async fn ws(State(shared): State<Arc<Shared>>, upgrade: WebSocketUpgrade) -> Response {
     // Messages up to four times the protocol's limit are read and refused
     // with an error; larger ones close the connection (code 1009).
+    // The read buffer is zeroed as it grows; the default (128 KiB) costs more
+    // than everything else a tick does, for messages of a few hundred bytes.
     upgrade
+        .read_buffer_size(READ_BUFFER)
         .max_message_size(4 * MAX_MESSAGE_BYTES)
         .max_frame_size(4 * MAX_MESSAGE_BYTES)
         .on_upgrade(move |socket| conn::serve(socket, shared))
