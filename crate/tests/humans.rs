@@ -253,3 +253,105 @@ fn a_critical_victim_marker_from_the_medic_is_a_call_for_help() {
         "the person said nothing"
     );
 }
+
+/// What an episode with an idle engineer showed.
+struct Watched {
+    trial: Trial,
+    /// (step, sender seat, text) of every chat line.
+    chat: Vec<(u32, usize, String)>,
+    /// (step, agent, area of the plate) of every collapse.
+    collapses: Vec<(u32, usize, u16)>,
+    /// The area every agent stood in after every step.
+    areas: Vec<[u16; N_AGENTS]>,
+}
+
+/// Plays `mission` from `seed` with an idle person as the engineer.
+fn idle_engineer(mission: &str, seed: u64, steps: u32) -> Watched {
+    let grid = GridConfig {
+        mission: mission.to_string(),
+        mission_steps: Some(steps),
+        ..GridConfig::default()
+    };
+    let seats = [Seat::Planner, Seat::human("idle"), Seat::Planner];
+    let mut trial = Trial::new(TrialConfig::new(grid, seed, seats)).unwrap();
+    let ids: Vec<String> = trial
+        .players()
+        .iter()
+        .map(|p| p.participant_id.clone())
+        .collect();
+    let (mut chat, mut collapses, mut areas) = (Vec::new(), Vec::new(), Vec::new());
+    while !trial.done() {
+        let report = trial.step(&[None; N_AGENTS], 0).unwrap();
+        let sim = trial.sim();
+        for c in &report.chat {
+            let from = ids.iter().position(|id| *id == c.sender).unwrap();
+            chat.push((report.step, from, c.text.clone()));
+        }
+        for e in &report.events {
+            if let (EventKind::Collapse { .. }, Some(a)) = (&e.kind, e.agent) {
+                collapses.push((report.step, a as usize, sim.building().area_of(e.cell)));
+            }
+        }
+        areas.push(std::array::from_fn(|i| {
+            sim.building().area_of(sim.agents()[i].cell)
+        }));
+    }
+    Watched {
+        trial,
+        chat,
+        collapses,
+        areas,
+    }
+}
+
+#[test]
+fn without_an_engineer_a_teammate_holds_the_door_and_a_collapse_traps_nobody() {
+    // Every threat room of the Saturn missions holds a critical victim, and
+    // a collapse there traps for good without an engineer. With the
+    // engineer idle, the two AI teammates go into rooms with a door holder:
+    // somewhere in these episodes a plate fires while the door is held,
+    // and whoever stepped on it is not trapped.
+    let mut held_collapses = 0;
+    for seed in 0..4 {
+        let w = idle_engineer("saturn-d", seed, 2000);
+        let team = w.trial.team().unwrap();
+        assert!(team.diagnostics(0).contains_key("not counted on: engineer"));
+        // Holding intervals: from the holder's "I'm holding the door" to the
+        // next "done" of the one it holds for.
+        let chat = &w.chat;
+        let mut intervals = Vec::new();
+        for (k, (at, from, text)) in chat.iter().enumerate() {
+            if text == "I'm holding the door" {
+                let inside = 2 - from; // the medic (0) or the transporter (2)
+                let end = chat[k..]
+                    .iter()
+                    .find(|(_, f, t)| *f == inside && t == "done")
+                    .map_or(u32::MAX, |(s, _, _)| *s);
+                intervals.push((*at, end, inside));
+            }
+        }
+        for &(at, who, room) in &w.collapses {
+            let held = intervals
+                .iter()
+                .any(|&(a, b, inside)| inside == who && a <= at && at <= b);
+            if !held || at as usize + 600 > w.areas.len() {
+                continue;
+            }
+            held_collapses += 1;
+            // It gets out of the room later.
+            let out = w.areas[at as usize..]
+                .iter()
+                .take(600)
+                .any(|a| a[who] != room);
+            assert!(
+                out,
+                "seed {seed}: agent {who} trapped by the collapse at {at} behind a held door"
+            );
+        }
+        assert!(
+            chat.iter().any(|(_, _, t)| t == "I'm holding the door"),
+            "seed {seed}: doors are held"
+        );
+    }
+    assert!(held_collapses > 0, "a plate fired behind a held door");
+}

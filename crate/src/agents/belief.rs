@@ -1,6 +1,6 @@
 //! An agent's belief: what it has seen, been told, or read from markers.
 
-use super::comms::{Message, MsgKind, RoomStatus};
+use super::comms::{Message, MsgId, MsgKind, RoomStatus};
 use super::plan_map::PlanMap;
 use super::view::AgentView;
 use crate::grid::layout::{AGENT, CARRIED, OBJECT, STATE, object};
@@ -122,6 +122,9 @@ pub struct Belief {
     /// Step + 1 of each teammate's last sign of life: a message, a move
     /// seen, a marker it placed (0: none yet).
     pub active: [u32; N_AGENTS],
+    /// Teammates that said they are trapped (the request), until they say
+    /// they are free.
+    pub trapped: [Option<MsgId>; N_AGENTS],
     /// Bumped whenever a blocking element appears or disappears.
     pub version: u32,
     /// The code of what the agent carries, as its own cell shows it.
@@ -155,6 +158,7 @@ impl Belief {
             sos: Vec::new(),
             rubble_marks: Vec::new(),
             active: [0; N_AGENTS],
+            trapped: [None; N_AGENTS],
             version: 0,
             carried_code: 0,
         }
@@ -580,6 +584,11 @@ impl Belief {
                 // (Its rubble list is for the engineer's digging.)
                 self.mates[m.from as usize].cell = Some(*cell);
                 self.mates[m.from as usize].step = step;
+                self.trapped[m.from as usize] = Some(m.id);
+            }
+            MsgKind::Done { request } if self.trapped[m.from as usize] == Some(*request) => {
+                // It is free again.
+                self.trapped[m.from as usize] = None;
             }
             MsgKind::NeedMedic {
                 victim, critical, ..

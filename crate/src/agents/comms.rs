@@ -54,6 +54,9 @@ pub enum MsgKind {
         value: u32,
         rubble: Vec<CellIdx>,
     },
+    /// Stand in the doorway `door` of `room` while the sender is inside
+    /// (a collapse cannot fill a cell someone stands on).
+    HoldDoor { room: AreaIdx, door: CellIdx },
     /// Medic, come to the victim on `victim` (the sender's marker or where
     /// it stands); `critical`: the sender says it is critical (and stays as
     /// the second player).
@@ -79,6 +82,8 @@ pub enum MsgKind {
         victim: CellIdx,
         victim_type: VictimType,
     },
+    /// The sender stands in the doorway of a [`MsgKind::HoldDoor`] request.
+    Holding { request: MsgId },
     /// The sender cannot take the request now, and why (the request stays open).
     Busy { request: MsgId, reason: BusyReason },
     // ----- information -----
@@ -122,7 +127,7 @@ pub enum BusyReason {
 pub fn priority(kind: &MsgKind) -> Option<u8> {
     match kind {
         MsgKind::Trapped { .. } => Some(0),
-        MsgKind::Gather { .. } | MsgKind::NeedMedic { .. } => Some(1),
+        MsgKind::Gather { .. } | MsgKind::NeedMedic { .. } | MsgKind::HoldDoor { .. } => Some(1),
         MsgKind::ClearRubble { .. } => Some(2),
         MsgKind::MoveVictim { .. } => Some(3),
         MsgKind::QueryVictimType { .. } => Some(4),
@@ -163,6 +168,7 @@ impl Request {
             | MsgKind::QueryVictimType { victim, .. } => victim,
             MsgKind::ClearRubble { target, .. } => target,
             MsgKind::Trapped { cell, .. } => cell,
+            MsgKind::HoldDoor { door, .. } => door,
             _ => 0,
         }
     }
@@ -351,6 +357,9 @@ pub fn chat_text(m: &Message, plan: &PlanMap) -> String {
         MsgKind::Trapped { room: r, .. } => {
             format!("I'm trapped in {}, need the engineer", room(*r))
         }
+        MsgKind::HoldDoor { room: r, .. } => {
+            format!("can you hold the door of {} for me?", room(*r))
+        }
         MsgKind::NeedMedic {
             room: r, critical, ..
         } => {
@@ -360,6 +369,7 @@ pub fn chat_text(m: &Message, plan: &PlanMap) -> String {
                 format!("victim in {}, medic can you come?", room(*r))
             }
         }
+        MsgKind::Holding { .. } => "I'm holding the door".to_string(),
         MsgKind::Busy { reason, .. } => match reason {
             BusyReason::Carrying => "can't, carrying a victim",
             BusyReason::Trapped => "can't, I'm trapped",

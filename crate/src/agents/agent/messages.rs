@@ -94,7 +94,10 @@ impl Agent {
             MsgKind::Gather { .. }
             | MsgKind::Trapped { .. }
             | MsgKind::ClearRubble { .. }
-            | MsgKind::MoveVictim { .. } => self.reconsider = true,
+            | MsgKind::MoveVictim { .. }
+            | MsgKind::NeedMedic { .. }
+            | MsgKind::HoldDoor { .. } => self.reconsider = true,
+            MsgKind::Holding { request } => self.on_holding(*request),
             MsgKind::Arrived { request } => {
                 let mine = self
                     .posted

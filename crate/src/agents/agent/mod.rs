@@ -46,6 +46,7 @@ mod assist;
 mod carry;
 mod clear;
 mod escort;
+mod hold;
 mod markers;
 mod messages;
 mod park;
@@ -96,6 +97,11 @@ pub enum Task {
     Escort {
         mate: usize,
     },
+    /// Stand in a doorway while a teammate is inside (no engineer to dig it out).
+    Hold {
+        door: CellIdx,
+        req: Option<MsgId>,
+    },
 }
 
 impl Task {
@@ -111,6 +117,7 @@ impl Task {
             Task::Clear { target, .. } => (6, target),
             Task::Rescue { cell, .. } => (7, cell),
             Task::Escort { mate } => (8, mate as u32),
+            Task::Hold { door, .. } => (9, door),
         }
     }
 
@@ -119,7 +126,8 @@ impl Task {
             Task::Assist { req, .. }
             | Task::Carry { req, .. }
             | Task::Clear { req, .. }
-            | Task::Rescue { req, .. } => req,
+            | Task::Rescue { req, .. }
+            | Task::Hold { req, .. } => req,
             _ => None,
         }
     }
@@ -136,6 +144,7 @@ impl Task {
             Task::Clear { .. } => "clear",
             Task::Rescue { .. } => "rescue",
             Task::Escort { .. } => "escort",
+            Task::Hold { .. } => "hold",
         }
     }
 }
@@ -236,6 +245,17 @@ pub(crate) struct Agent {
     without: [bool; 3],
     /// Cells of teammates that never move (obstacles).
     still_mates: Vec<CellIdx>,
+    /// Cells the agent, or a teammate it saw, stood on (no armed plate there).
+    trod: Vec<bool>,
+    /// No engineer to count on, and a teammate to hold doors: go into rooms
+    /// with a door holder (see `hold.rs`).
+    gating: bool,
+    /// The room the agent is going into or is in, and its door holder.
+    entry: Option<hold::Entry>,
+    /// Hold requests to close at the end of the step.
+    release: Vec<MsgId>,
+    /// The last room the agent came into, and the cell it came in by.
+    entered_via: Option<(AreaIdx, CellIdx)>,
     /// Steps spent per task kind (statistics).
     pub(crate) task_steps: BTreeMap<&'static str, u32>,
     /// Counts of planning failures (statistics for tuning).
@@ -298,6 +318,11 @@ impl Agent {
             serving: BTreeMap::new(),
             without: [false; 3],
             still_mates: Vec::new(),
+            trod: vec![false; plan.len()],
+            gating: false,
+            entry: None,
+            release: Vec::new(),
+            entered_via: None,
             task_steps: BTreeMap::new(),
             stats: BTreeMap::new(),
         }
@@ -333,6 +358,7 @@ impl Agent {
         }
         self.on_events(plan, view, out);
         self.review_teammates(plan, view, out);
+        self.tread(plan, view);
         self.track_pose(view);
         match view.phase {
             Phase::Planning => {
@@ -385,6 +411,7 @@ impl Agent {
                 }
             }
         }
+        self.flush_hold(out);
         if let Some(c) = self.pending_clear.take() {
             self.request_clear(plan, view, planner, &Goal::face(vec![c]), 20, out);
         }
@@ -544,8 +571,20 @@ impl Agent {
             return BLOCKED;
         }
         if self.belief.threat[i] {
-            k += 2000;
+            let armed = self
+                .belief
+                .collapsed
+                .get(&c)
+                .is_none_or(|&at| step >= at + plan.collapse_rearm_steps);
+            if self.gating && armed {
+                // A plate that fired and may fire again: a last resort
+                // while nobody digs.
+                k += hold::ARMED_PLATE;
+            } else {
+                k += 2000;
+            }
         }
+
         for (j, m) in self.belief.mates.iter().enumerate() {
             if j != self.me && m.cell == Some(c) && m.step + 3 >= step {
                 k += 300;
@@ -666,6 +705,16 @@ impl Agent {
             return Nav::Move(Action::Still);
         }
         let (nc, nd) = self.route[j + 1];
+        if self.gating || self.entry.is_some() {
+            let ahead: Vec<CellIdx> = self.route[j + 1..]
+                .iter()
+                .take(12)
+                .map(|&(c, _)| c)
+                .collect();
+            if let Some(a) = self.door_gate(plan, view, nc, &ahead) {
+                return Nav::Move(a);
+            }
+        }
         if nc == view.cell {
             return Nav::Move(if nd == view.dir.left() {
                 Action::TurnLeft
@@ -703,7 +752,13 @@ impl Agent {
         let mut k = 1;
         while k < 3 && j + k + 1 < self.route.len() {
             let (c2, d2) = self.route[j + k + 1];
-            if d2 == nd && c2 != self.route[j + k].0 && self.belief.rubble[c2 as usize] == 0 {
+            let crossing =
+                self.gating && plan.area[c2 as usize] != plan.area[self.route[j + k].0 as usize];
+            if d2 == nd
+                && c2 != self.route[j + k].0
+                && self.belief.rubble[c2 as usize] == 0
+                && !crossing
+            {
                 k += 1;
             } else {
                 break;
@@ -775,6 +830,7 @@ impl Agent {
             cands.extend(self.rescue_candidate(&ch, r));
             cands.extend(self.clear_candidate(&ch, r));
             cands.extend(self.assist_request_candidate(&ch, r));
+            cands.extend(self.hold_candidate(&ch, r));
         }
         self.sos_candidates(&ch, &mut cands);
         self.marker_clear_candidates(&ch, &mut cands);
@@ -857,8 +913,10 @@ impl Agent {
             return 1.0;
         }
         if self.without(Role::Engineer) {
-            // A collapse there would trap for good: only from inside.
-            return if plan.room_of(self.last_pose.0) == Some(r) {
+            // A collapse there would trap for good: with a teammate to hold
+            // the door, go in as anywhere else (see `hold.rs`); alone, only
+            // from inside.
+            return if self.gating || plan.room_of(self.last_pose.0) == Some(r) {
                 1.0
             } else {
                 NO_DIGGER_THREAT
@@ -1012,6 +1070,7 @@ impl Agent {
             Task::Rescue { cell, req } => self.exec_rescue(plan, view, planner, out, cell, req),
             Task::Clear { target, req } => self.exec_clear(plan, view, planner, out, target, req),
             Task::Escort { mate } => self.exec_escort(plan, view, planner, mate),
+            Task::Hold { door, req } => self.exec_hold(plan, view, planner, out, door, req),
         }
     }
 }
@@ -1136,7 +1195,7 @@ mod tests {
         b.step();
         let group = |t: &Task| match t {
             Task::Triage { .. } | Task::Assist { .. } | Task::Carry { .. } => 0,
-            Task::Clear { .. } | Task::Rescue { .. } => 1,
+            Task::Clear { .. } | Task::Rescue { .. } | Task::Hold { .. } => 1,
             Task::Search { .. } => 2,
             Task::Escort { .. } => 3,
             Task::Idle => 4,

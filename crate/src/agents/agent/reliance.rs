@@ -17,8 +17,9 @@
 //! moves is an obstacle.
 //!
 //! Invariant: a request this agent posted that only one role can serve and
-//! that nobody answered within [`ANSWER_WITHIN`] steps is withdrawn, and
-//! counts once against every teammate of that role.
+//! that nobody answered within [`ANSWER_WITHIN`] steps counts once against
+//! every teammate of that role, and is withdrawn (a trapped request stays:
+//! it says where the agent is until it is free).
 
 use super::Agent;
 use crate::agents::comms::{BusyReason, Message, MsgId, MsgKind, Outbox};
@@ -31,9 +32,9 @@ use crate::role::Role;
 /// Steps without a sign of life after which a teammate that left a request
 /// unanswered is no longer counted on.
 pub(super) const QUIET: u32 = 600;
-/// Steps after the planning stage after which a teammate never heard or seen
-/// moving is no longer counted on.
-pub(super) const NEVER_HEARD: u32 = 240;
+/// A teammate never heard or seen moving by the end of the planning stage
+/// (or by this step, if the planning stage is shorter) is not counted on.
+pub(super) const NEVER_HEARD: u32 = 120;
 /// Steps a request only one role can serve waits for any answer.
 pub(super) const ANSWER_WITHIN: u32 = 240;
 /// Unanswered requests in a row after which a teammate is not counted on
@@ -53,7 +54,7 @@ impl Agent {
     /// Can the agent count on teammate `j` now?
     pub(super) fn responsive(&self, plan: &PlanMap, j: usize, step: u32) -> bool {
         let heard = self.belief.active[j];
-        let never = heard == 0 && step > plan.planning_steps + NEVER_HEARD;
+        let never = heard == 0 && step > plan.planning_steps.max(NEVER_HEARD);
         let silent = step + 1 > heard + QUIET;
         let ignored = self.ignored[j];
         !(never || silent && ignored > 0 || ignored >= IGNORED_LIMIT)
@@ -90,15 +91,16 @@ impl Agent {
                     self.ignored[j] += 1;
                 }
             }
+            if matches!(r.msg.kind, MsgKind::Trapped { .. }) {
+                // Still trapped: the request stays (it says where I am).
+                continue;
+            }
             *self.stats.entry("given up: unanswered").or_insert(0) += 1;
             // Nobody answered: withdraw it (it may be asked again).
             out.post(None, MsgKind::Cancel { request: r.msg.id });
             self.posted.retain(|_, id| *id != r.msg.id);
             self.posted_at
                 .retain(|k, _| self.posted.contains_key(k) || k.0 != 2);
-            if self.trapped_req == Some(r.msg.id) {
-                self.trapped_req = None;
-            }
         }
         for role in Role::ALL {
             let without = !self.has_responsive(plan, role, step);
@@ -140,6 +142,7 @@ impl Agent {
             | MsgKind::Done { request }
             | MsgKind::Busy { request, .. }
             | MsgKind::Arrived { request }
+            | MsgKind::Holding { request }
             | MsgKind::VictimType { request, .. } => request,
             MsgKind::Clearing { .. } => {
                 self.ignored[j] = 0;

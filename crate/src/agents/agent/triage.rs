@@ -103,6 +103,8 @@ impl Agent {
         match self.nav(plan, view, planner, &Goal::face(vec![victim])) {
             Nav::Arrived => {
                 if v.critical() {
+                    // The door holder is the second player: let it come in.
+                    self.release_holder(out);
                     let since = *self.waiting.get_or_insert(step);
                     let claimer = self
                         .posted
