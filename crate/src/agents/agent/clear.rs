@@ -251,6 +251,39 @@ mod tests {
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn a_rubble_marker_sends_the_engineer_to_clear_it() {
+        // Rubble in a corner, in nobody's way; the medic faces it and marks it.
+        let rows = [
+            "##########",
+            "#........#",
+            "#........#",
+            "#........#",
+            "#1.......#",
+            "##########",
+        ];
+        let poses = [(4, 2, Dir::West), (1, 8, Dir::West), (2, 8, Dir::West)];
+        let mut b = Bench::new(&rows, poses);
+        let rubble = b.at(4, 1);
+        let mark = AgentInput {
+            action: Action::Still,
+            marker: Some(MarkerCommand::Place(MarkerKind::Rubble)),
+        };
+        b.sim
+            .step(&[mark, AgentInput::default(), AgentInput::default()]);
+        assert_eq!(
+            b.sim.marker_at(rubble),
+            Some((MarkerKind::Rubble, MEDIC as u8))
+        );
+        let cleared = |b: &Bench| b.sim.rubble()[rubble as usize] == 0;
+        assert!(b.run(400, cleared), "{:?}", b.chat);
+        assert!(
+            b.run(20, |b| b.sim.marker_at(rubble).is_none()),
+            "marker removed"
+        );
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     fn the_engineer_reports_done_when_the_rubble_is_gone() {
         let mut b = Bench::new(&DOORWAY, POSES);
         let target = b.at(4, 5);

@@ -265,6 +265,42 @@ mod tests {
 
     #[test]
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn a_call_for_the_medic_is_answered_and_served() {
+        // The victim is behind the medic's back; the transporter calls it over.
+        let rows = [
+            "############",
+            "#..........#",
+            "#..........#",
+            "#..........#",
+            "#.A........#",
+            "############",
+        ];
+        let poses = [(1, 9, Dir::East), (1, 10, Dir::North), (4, 3, Dir::West)];
+        let mut b = Bench::new(&rows, poses);
+        let victim = b.at(4, 2);
+        b.post(
+            TRANSPORTER,
+            MsgKind::NeedMedic {
+                victim,
+                room: 0,
+                critical: false,
+            },
+        );
+        let stabilized = |b: &Bench| b.sim.victims()[0].state != VictimState::Unstabilized;
+        assert!(b.run(400, stabilized), "{:?}", b.chat);
+        b.run(5, |_| false);
+        let said = b.said(MEDIC);
+        assert!(said.contains(&"on my way"), "{said:?}");
+        assert!(said.contains(&"done"), "{said:?}");
+        assert!(
+            b.requests()
+                .iter()
+                .all(|r| !matches!(r.msg.kind, MsgKind::NeedMedic { .. }))
+        );
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     fn a_critical_triage_goes_with_a_gather_request_until_it_is_done() {
         let rows = [
             "############",
