@@ -175,7 +175,7 @@ test('hosted play: three people in a lobby, markers and chat, a reload resumes, 
   assert.deepEqual(errors, []);
 });
 
-test('hosted play: chat is shown as text, never as markup', async (t) => {
+test('hosted play: chat is shown as text, never as markup; a second tab on a seat is refused', async (t) => {
   const browser = await launchBrowser();
   t.after(() => browser.close());
   const team = `XSS-${process.pid}`;
@@ -198,6 +198,22 @@ test('hosted play: chat is shown as text, never as markup', async (t) => {
     assert.equal(await p.locator('#chat-log img').count(), 0, 'the chat made an element');
     assert.equal(await p.evaluate(() => window.__pwned), undefined);
   }
+  // A second tab on Ann's seat (a duplicated tab copies sessionStorage, and so the
+  // resume token) is refused with the server's reason; Ann keeps her seat.
+  const key = `usar-resume-${team}`;
+  const token = await a.evaluate((k) => sessionStorage.getItem(k), key);
+  assert.ok(token, 'no resume token in sessionStorage');
+  const twin = await browser.newContext(VIEW);
+  await twin.addInitScript(([k, v]) => sessionStorage.setItem(k, v), [key, token]);
+  const a2 = await openIn(twin, `index.html?mode=play&${q}&role=medic&name=Ann`, errors);
+  await a2.locator('#notice').waitFor({ state: 'visible', timeout: 30000 });
+  const twinText = await a2.locator('#notice').textContent();
+  console.log('second tab:', twinText);
+  assert.match(twinText, /taken/);
+  assert.equal(await attr(a2, '#conn', 'data-state'), 'closed');
+  assert.equal(await attr(a, '#conn', 'data-state'), 'open', 'the first tab lost its seat');
+  const s0 = await step(a);
+  await a.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s, s0, { timeout: 10000 });
   await a.locator('#leave').click();
   await a.waitForFunction(() => document.querySelector('#conn').dataset.state === 'closed', null, { timeout: 10000 });
   assert.deepEqual(errors, []);
