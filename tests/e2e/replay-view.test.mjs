@@ -1,16 +1,17 @@
 // End-to-end test of the watch view fed by a session log (`mode=watch&log=URL`):
-// the page fetches a log written by `usar generate`, re-simulates it to the end (the
-// final score is what `usar replay` says), and its seek slider goes back and forth.
+// `usar replay --serve LOG` serves the page and a log written by `usar generate`; the
+// page fetches it, re-simulates it to the end (the final score is what `usar replay`
+// says), and its seek slider goes back and forth.
 // Run: cd tests && node --test e2e/
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
-import { mkdtempSync, copyFileSync, writeFileSync, rmSync } from 'node:fs';
+import { mkdtempSync, writeFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
-import { spawnSync } from 'node:child_process';
-import { ctx, artifacts, attr, step, openPage, phaseIs } from './harness.mjs';
+import { spawn, spawnSync } from 'node:child_process';
+import { ctx, root, artifacts, attr, step } from './harness.mjs';
 
-test('replay view: a fetched log plays to the replayed score, and seeks back and forth', async () => {
+test('replay view: usar replay --serve plays a log to the replayed score, and seeks back and forth', async (t) => {
   // A short all-AI mission, logged by the generator.
   const dir = mkdtempSync(join(tmpdir(), 'usar-replay-view-'));
   const cfg = join(dir, 'config.json');
@@ -21,13 +22,28 @@ test('replay view: a fetched log plays to the replayed score, and seeks back and
   const r = spawnSync(ctx.bin, ['replay', log], { encoding: 'utf8' });
   assert.equal(r.status, 0, `usar replay failed: ${r.stderr}`);
   const summary = JSON.parse(r.stdout.trim().split('\n').pop());
-  // Served with the page (the server serves the repository root).
-  const name = `replay-view-${process.pid}.jsonl`;
-  copyFileSync(log, join(artifacts, name));
-  rmSync(dir, { recursive: true, force: true });
+  // `usar replay --serve` checks the log, then serves the page and the log and prints
+  // the watch view's URL.
+  const server = spawn(ctx.bin, ['replay', log, '--serve', '--addr', '127.0.0.1:0', '--dir', root],
+    { stdio: ['ignore', 'pipe', 'inherit'] });
+  t.after(() => { server.kill(); rmSync(dir, { recursive: true, force: true }); });
+  const url = await new Promise((resolve, reject) => {
+    let out = '';
+    server.stdout.on('data', (d) => {
+      out += d;
+      const m = out.match(/http:\/\/127\.0\.0\.1:\d+\/index\.html\?mode=watch&log=\S+/);
+      if (m) resolve(m[0]);
+    });
+    server.on('exit', (c) => reject(new Error(`usar replay --serve exited with ${c}: ${out}`)));
+    setTimeout(() => reject(new Error(`usar replay --serve printed no URL: ${out}`)), 20000);
+  });
+  console.log('usar replay --serve:', url);
 
   const errors = [];
-  const page = await openPage(`index.html?mode=watch&log=/tests/artifacts/${name}&speed=400`, errors);
+  const page = await ctx.browser.newPage();
+  page.on('pageerror', (e) => errors.push(String(e)));
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await page.goto(`${url}&speed=400`);
   await page.locator('#end').waitFor({ state: 'visible', timeout: 120000 });
   assert.equal(await attr(page, '#watch-source', 'data-source'), 'log');
   assert.equal((await page.locator('#final-score').textContent()).trim(), String(summary.score));
@@ -48,7 +64,6 @@ test('replay view: a fetched log plays to the replayed score, and seeks back and
   await page.locator('#seek').fill(String(summary.steps));
   await page.locator('#end').waitFor({ state: 'visible', timeout: 20000 });
   assert.equal((await page.locator('#score').textContent()).trim(), String(summary.score));
-  rmSync(join(artifacts, name), { force: true });
   assert.deepEqual(errors, []);
   await page.close();
 });
