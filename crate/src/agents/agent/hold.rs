@@ -8,13 +8,12 @@
 //! be counted on ([`Agent::without`]), a non-engineer going deeper into a
 //! room than the cell inside its door asks a teammate to stand in the
 //! doorway (`HoldDoor`), waits for it there, and releases it when it comes
-//! out (or, at a critical victim, to come and help). Cells a player has
-//! stood on without a collapse are safe, so the agents prefer walking on
-//! cells they or a teammate they watched trod, and a plate that fired is
-//! never stepped on again.
+//! out (or, at a critical victim, to come and help). Cells the agent, or a
+//! teammate it watched, stood on without a collapse are safe and need no
+//! holder; a plate that fired is avoided while it may fire again.
 //!
-//! Invariant: while gating, the agent never moves from the first cell
-//! inside an unproven room onto an untrodden cell of it until a teammate
+//! Invariant: while gating, the agent never moves from a cell inside a
+//! room onto an untrodden cell of it until a teammate
 //! stands in one of its doors, the request has found no taker within
 //! [`NOBODY_COMES`] steps, or the taker has not arrived within
 //! [`HOLDER_ETA`]; every `HoldDoor` request it posts ends with `Done` when it
