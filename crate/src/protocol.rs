@@ -19,7 +19,7 @@
 //! name the field that is wrong.
 
 use crate::grid::layout::CHANNELS;
-use crate::grid::{AgentInput, Dir, OwnEvent, Phase};
+use crate::grid::{AgentInput, CompactObs, Dir, OwnEvent, Phase};
 use crate::log::{ChatData, InterventionData, Message, StopReason, VictimCounts};
 use crate::map::CellIdx;
 use crate::role::Role;
@@ -323,6 +323,20 @@ pub struct FrameDelta {
     pub interventions: Vec<InterventionData>,
 }
 
+/// (cell, contents) of an observation sorted by cell: visible sets are a few
+/// hundred cells, and a sorted index keeps a delta linear-logarithmic
+/// rather than quadratic.
+fn sorted_contents(obs: &CompactObs) -> Vec<(CellIdx, [u8; CHANNELS])> {
+    let mut index: Vec<(CellIdx, [u8; CHANNELS])> = obs
+        .cells
+        .iter()
+        .copied()
+        .zip(obs.contents.iter().copied())
+        .collect();
+    index.sort_unstable_by_key(|&(c, _)| c);
+    index
+}
+
 /// A delta that does not fit the frame the client holds.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum DeltaError {
@@ -338,15 +352,7 @@ impl FrameDelta {
     /// The change from `base` to `next` (frames of the same participant).
     pub fn between(base: &PlayerFrame, next: &PlayerFrame) -> FrameDelta {
         let (old, new) = (&base.obs, &next.obs);
-        // Visible sets are a few hundred cells; a sorted index of the base
-        // keeps this linear-logarithmic rather than quadratic.
-        let mut index: Vec<(CellIdx, [u8; CHANNELS])> = old
-            .cells
-            .iter()
-            .copied()
-            .zip(old.contents.iter().copied())
-            .collect();
-        index.sort_unstable_by_key(|&(c, _)| c);
+        let index = sorted_contents(old);
         let contents = new
             .cells
             .iter()
@@ -389,14 +395,7 @@ impl FrameDelta {
             });
         }
         let cells = self.cells.as_ref().unwrap_or(&frame.obs.cells);
-        let mut index: Vec<(CellIdx, [u8; CHANNELS])> = frame
-            .obs
-            .cells
-            .iter()
-            .copied()
-            .zip(frame.obs.contents.iter().copied())
-            .collect();
-        index.sort_unstable_by_key(|&(c, _)| c);
+        let index = sorted_contents(&frame.obs);
         let mut contents: Vec<Option<[u8; CHANNELS]>> = cells
             .iter()
             .map(|c| {
