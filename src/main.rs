@@ -42,6 +42,9 @@ enum Command {
     /// Synthetic sessions played by the faux-human planning agents (one log
     /// per episode), or with --eval the agents' quality table.
     Generate(cmd::generate::GenerateArgs),
+    /// Forecasting features of session logs (the thesis's 18 values per
+    /// step) as an .npz that numpy reads, with a manifest.
+    Features(cmd::features::FeaturesArgs),
     /// Re-simulate a session log and check it reproduces its final state
     /// (exit 1: unreadable or malformed, 2: divergence); --serve then opens
     /// it in the browser's watch view.
@@ -55,6 +58,7 @@ fn main() {
         Command::Bench { command } => cmd::bench::run(command),
         Command::Serve(args) => cmd::serve::run(&args),
         Command::Generate(args) => cmd::generate::run(&args),
+        Command::Features(args) => cmd::features::run(&args),
         Command::Replay(args) => match cmd::replay::main(&args) {
             0 => Ok(()),
             code => std::process::exit(code),

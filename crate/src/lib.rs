@@ -7,6 +7,7 @@
 
 pub mod agents;
 pub mod catalog;
+pub mod features;
 pub mod graph;
 pub mod grid;
 pub mod log;

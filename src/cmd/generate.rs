@@ -7,6 +7,7 @@
 //! step), so every episode regenerates byte for byte from its seed:
 //! `--seed S+k --episodes 1` writes the same log as episode `k`.
 
+use super::features::{LogEntry, Sampled};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
@@ -17,6 +18,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 use usar_core::agents::AgentParams;
+use usar_core::features::{FeatureTracker, MissionFeatures};
 use usar_core::grid::{GridConfig, GridSim, N_AGENTS, Randomization};
 use usar_core::log::{MS_PER_STEP, Message};
 use usar_core::role::Role;
@@ -66,6 +68,14 @@ pub struct GenerateArgs {
     /// two AI teammates achieve next to an idle human.
     #[arg(long, value_parser = parse_role)]
     pub idle: Option<Role>,
+    /// Also (or, without --out, only) write the missions' forecasting
+    /// features to this `.npz`, computed as they are played (the same file
+    /// `usar features` makes from the logs).
+    #[arg(long)]
+    pub features: Option<PathBuf>,
+    /// With --features: keep every K-th mission step (40: window ends).
+    #[arg(long, default_value_t = 1)]
+    pub every: u32,
 }
 
 fn parse_role(name: &str) -> Result<Role, String> {
@@ -155,10 +165,15 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     if args.eval {
         return eval(args, &params);
     }
-    let Some(out) = &args.out else {
-        bail!("--out DIR is required (or --eval for the quality table)");
-    };
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    if args.every == 0 {
+        bail!("--every must be at least 1");
+    }
+    if args.out.is_none() && args.features.is_none() {
+        bail!("--out DIR or --features FILE.npz is required (or --eval for the quality table)");
+    }
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    }
     // What it takes to regenerate the run: config, agent parameters, seeds.
     let manifest = serde_json::json!({
         "generator": SOURCE,
@@ -171,22 +186,62 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
         "config": config,
         "params": params,
     });
-    let manifest_path = out.join("generate.json");
-    std::fs::write(
-        &manifest_path,
-        serde_json::to_string_pretty(&manifest)? + "\n",
-    )
-    .with_context(|| format!("writing {}", manifest_path.display()))?;
+    if let Some(out) = &args.out {
+        let manifest_path = out.join("generate.json");
+        std::fs::write(
+            &manifest_path,
+            serde_json::to_string_pretty(&manifest)? + "\n",
+        )
+        .with_context(|| format!("writing {}", manifest_path.display()))?;
+    }
+    let every = args.features.as_ref().map(|_| args.every);
     let started = Instant::now();
     let results = parallel(args.episodes, args.jobs, |k| {
         let seed = args.seed.wrapping_add(k as u64);
-        let path = out.join(format!("episode-{k:05}.jsonl"));
-        record_episode(&config, &params, seed, &path)
-            .with_context(|| format!("episode {k} (seed {seed}) → {}", path.display()))
+        let path = args
+            .out
+            .as_ref()
+            .map(|o| o.join(format!("episode-{k:05}.jsonl")));
+        record_episode(&config, &params, seed, path.as_deref(), every)
+            .with_context(|| format!("episode {k} (seed {seed})"))
     })?;
     let seconds = started.elapsed().as_secs_f64();
-    let steps: u64 = results.iter().map(|r| u64::from(r.1)).sum();
-    let scores: Vec<f64> = results.iter().map(|r| f64::from(r.0)).collect();
+    let steps: u64 = results.iter().map(|r| u64::from(r.steps)).sum();
+    let scores: Vec<f64> = results.iter().map(|r| f64::from(r.score)).collect();
+    if let Some(npz) = &args.features {
+        let mut entries = Vec::with_capacity(results.len());
+        let mut missions = Vec::with_capacity(results.len());
+        for (k, r) in results.into_iter().enumerate() {
+            let seed = args.seed.wrapping_add(k as u64);
+            let sampled = r.features.expect("features were tracked");
+            entries.push(LogEntry {
+                path: args
+                    .out
+                    .as_ref()
+                    .map(|o| {
+                        o.join(format!("episode-{k:05}.jsonl"))
+                            .display()
+                            .to_string()
+                    })
+                    .unwrap_or_default(),
+                trial_id: trial_id(&config, seed),
+                mission: config.mission.clone(),
+                seed,
+                steps: r.mission_steps,
+                m1_final: r.score,
+            });
+            missions.push(sampled);
+        }
+        super::features::write(
+            npz,
+            &missions,
+            &entries,
+            &[],
+            args.every,
+            SOURCE,
+            Some(&manifest),
+        )?;
+    }
     let m1 = mean_ci95(&scores);
     let summary = Summary {
         episodes: args.episodes,
@@ -203,43 +258,81 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Plays one episode and writes its session log; returns (M1, steps).
+/// What one generated episode gave.
+pub struct Episode {
+    pub score: u32,
+    pub steps: u32,
+    pub mission_steps: usize,
+    /// The sampled forecasting features, when asked for.
+    pub features: Option<Sampled>,
+}
+
+fn trial_id(config: &GridConfig, seed: u64) -> String {
+    format!("generate-{}-{}-{seed}", config.mission, config.region)
+}
+
+/// Plays one episode; writes its session log to `log` and samples its
+/// forecasting features every `every` mission steps, each when asked for.
 pub fn record_episode(
     config: &GridConfig,
     params: &AgentParams,
     seed: u64,
-    path: &Path,
-) -> Result<(u32, u32)> {
-    let trial_id = format!("generate-{}-{}-{seed}", config.mission, config.region);
-    let log = LogSpec {
-        trial_id,
+    log: Option<&Path>,
+    every: Option<u32>,
+) -> Result<Episode> {
+    let spec = LogSpec {
+        trial_id: trial_id(config, seed),
         source: SOURCE.to_string(),
         start_unix_ms: START_UNIX_MS,
     };
-    let config = TrialConfig::new(config.clone(), seed, Players::Planners.seats())
-        .with_params(params)
-        .logged(log);
+    let mut config =
+        TrialConfig::new(config.clone(), seed, Players::Planners.seats()).with_params(params);
+    if log.is_some() {
+        config = config.logged(spec);
+    }
     let mut trial = Trial::new(config)?;
-    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = BufWriter::with_capacity(1 << 20, file);
+    let mut w = match log {
+        Some(path) => {
+            let file =
+                File::create(path).with_context(|| format!("creating {}", path.display()))?;
+            Some((BufWriter::with_capacity(1 << 20, file), path))
+        }
+        None => None,
+    };
     let mut write = |lines: Vec<Message>| -> Result<()> {
-        for m in lines {
-            w.write_all(m.to_line().as_bytes())?;
-            w.write_all(b"\n")?;
+        if let Some((w, path)) = &mut w {
+            for m in lines {
+                w.write_all(m.to_line().as_bytes())
+                    .and_then(|()| w.write_all(b"\n"))
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
         }
         Ok(())
     };
+    let mut tracker = FeatureTracker::new(trial.sim());
+    let mut features = MissionFeatures::default();
     write(trial.take_lines())?;
     while !trial.done() {
         let now = START_UNIX_MS + i64::from(trial.step_count() + 1) * MS_PER_STEP as i64;
         write(trial.step(&[None; N_AGENTS], now)?.lines)?;
+        if every.is_some() {
+            features.record(&mut tracker, trial.sim());
+        }
     }
-    w.flush()?;
-    Ok((trial.score(), trial.step_count()))
+    if let Some((w, path)) = &mut w {
+        w.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(Episode {
+        score: trial.score(),
+        steps: trial.step_count(),
+        mission_steps: features.rows.len(),
+        features: every.map(|e| Sampled::new(&features, e)),
+    })
 }
 
 /// Runs `f(0..n)` on `jobs` threads; results in index order.
-fn parallel<T: Send>(
+pub fn parallel<T: Send>(
     n: usize,
     jobs: usize,
     f: impl Fn(usize) -> Result<T> + Sync,
@@ -416,8 +509,9 @@ mod tests {
         };
         let params = AgentParams::default();
         let (a, b) = (dir.path().join("a.jsonl"), dir.path().join("b.jsonl"));
-        let (score, steps) = record_episode(&config, &params, 42, &a).unwrap();
-        record_episode(&config, &params, 42, &b).unwrap();
+        let ep = record_episode(&config, &params, 42, Some(&a), Some(1)).unwrap();
+        let (score, steps) = (ep.score, ep.steps);
+        record_episode(&config, &params, 42, Some(&b), None).unwrap();
         let text = std::fs::read_to_string(&a).unwrap();
         assert_eq!(text, std::fs::read_to_string(&b).unwrap());
         assert!(
@@ -427,6 +521,16 @@ mod tests {
         let report = replay(&parse_log(&text).unwrap()).unwrap();
         assert_eq!((report.score, report.steps), (score, steps));
         assert_eq!(steps, 480 + 120);
+        // The features computed as the mission was played equal those of
+        // its replayed log, sampled the same way.
+        let live = ep.features.unwrap();
+        let replayed = Sampled::new(
+            &usar_core::features::from_log(&parse_log(&text).unwrap()).unwrap(),
+            1,
+        );
+        assert_eq!(live.rows.len(), 120);
+        assert_eq!(live.rows, replayed.rows);
+        assert_eq!((live.m1, live.m1_final), (replayed.m1, replayed.m1_final));
     }
 
     #[test]

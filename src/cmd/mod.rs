@@ -5,12 +5,14 @@
 //! - [`graph`]: `usar graph stats|baselines`;
 //! - [`bench`]: `usar bench grid|graph|web`;
 //! - [`generate`]: `usar generate`;
+//! - [`features`]: `usar features` (also the `.npz` writer of `generate --features`);
 //! - [`replay`]: `usar replay LOG`;
 //! - [`serve`]: `usar serve`.
 //!
 //! This is the only place that reads and writes files for `usar-core`.
 
 pub mod bench;
+pub mod features;
 pub mod generate;
 pub mod graph;
 pub mod import;

@@ -1,0 +1,348 @@
+//! `usar features LOG… --out FILE.npz`: the forecasting features of session
+//! logs (`usar_core::features`), in a file numpy reads directly, with a
+//! manifest of what went in. `usar generate --features` writes the same file
+//! from missions as they are played.
+//!
+//! The file is an `.npz` (`np.load`), rows of every mission concatenated:
+//! - `features` float32 [R, 18]; `step` int32 [R] (mission step, 1-based);
+//!   `m1` float32 [R] (score after the step); `m1_ahead` float32 [R] (score
+//!   60 s later, clamped to the last step);
+//! - `offsets` int64 [M + 1] (mission m is rows `offsets[m]..offsets[m+1]`),
+//!   `m1_final` float32 [M].
+//!
+//! `--every K` keeps every K-th mission step (40: the 10 s window ends the
+//! forecasters read). `FILE.manifest.json` names the layout version, the
+//! feature names and every log with its seed and final score.
+
+use super::generate::parallel;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use ndarray::{Array1, Array2};
+use ndarray_npy::NpzWriter;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use usar_core::features::{
+    FEATURE_NAMES, FEATURES_VERSION, MissionFeatures, N_FEATURES, WINDOW_STEPS, from_log,
+};
+use usar_core::log::{Data, parse_log};
+
+#[derive(Args, Debug)]
+pub struct FeaturesArgs {
+    /// Session logs, or directories of them (every `*.jsonl` inside, in name order).
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    /// The `.npz` file to write (its manifest goes beside it).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Keep every K-th mission step (1: 4 Hz; 40: window ends).
+    #[arg(long, default_value_t = 1)]
+    pub every: u32,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Leave out logs that do not replay (listed in the manifest) instead of failing.
+    #[arg(long)]
+    pub skip_invalid: bool,
+}
+
+/// One mission's sampled rows.
+#[derive(Debug)]
+pub struct Sampled {
+    pub rows: Vec<[f32; N_FEATURES]>,
+    pub step: Vec<i32>,
+    pub m1: Vec<f32>,
+    pub m1_ahead: Vec<f32>,
+    pub m1_final: f32,
+}
+
+impl Sampled {
+    pub fn new(f: &MissionFeatures, every: u32) -> Sampled {
+        let ks: Vec<usize> = f.sampled(every).collect();
+        Sampled {
+            rows: ks.iter().map(|&k| f.rows[k]).collect(),
+            step: ks.iter().map(|&k| k as i32 + 1).collect(),
+            m1: ks.iter().map(|&k| f.m1[k] as f32).collect(),
+            m1_ahead: ks.iter().map(|&k| f.m1_ahead(k) as f32).collect(),
+            m1_final: f.m1_final() as f32,
+        }
+    }
+}
+
+/// What the manifest says of one mission.
+#[derive(Debug, Serialize)]
+pub struct LogEntry {
+    pub path: String,
+    pub trial_id: String,
+    pub mission: String,
+    pub seed: u64,
+    pub steps: usize,
+    pub m1_final: u32,
+}
+
+/// A log left out with `--skip-invalid`.
+#[derive(Debug, Serialize)]
+pub struct Skipped {
+    path: String,
+    error: String,
+}
+
+#[derive(Debug, Serialize)]
+struct Manifest<'a> {
+    features_version: u32,
+    every: u32,
+    window_steps: u32,
+    feature_names: [&'static str; N_FEATURES],
+    source: &'a str,
+    logs: &'a [LogEntry],
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    skipped: &'a [Skipped],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    generate: Option<&'a serde_json::Value>,
+}
+
+pub fn run(args: &FeaturesArgs) -> Result<()> {
+    if args.every == 0 {
+        bail!("--every must be at least 1");
+    }
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let paths = log_paths(&args.logs)?;
+    let results = parallel(paths.len(), args.jobs, |k| {
+        Ok(read_one(&paths[k], args.every))
+    })?;
+    let (mut missions, mut entries, mut skipped) = (Vec::new(), Vec::new(), Vec::new());
+    for (path, r) in paths.iter().zip(results) {
+        match r {
+            Ok((entry, sampled)) => {
+                entries.push(entry);
+                missions.push(sampled);
+            }
+            Err(e) if args.skip_invalid => {
+                eprintln!("skipped {}: {e:#}", path.display());
+                skipped.push(Skipped {
+                    path: path.display().to_string(),
+                    error: format!("{e:#}"),
+                });
+            }
+            Err(e) => bail!(
+                "{}: {e:#}\n(--skip-invalid leaves such logs out)",
+                path.display()
+            ),
+        }
+    }
+    if missions.is_empty() {
+        bail!("no log could be read");
+    }
+    write(
+        &args.out,
+        &missions,
+        &entries,
+        &skipped,
+        args.every,
+        "usar features",
+        None,
+    )?;
+    println!(
+        "{}",
+        serde_json::json!({
+            "out": args.out.display().to_string(),
+            "missions": missions.len(),
+            "rows": missions.iter().map(|m| m.rows.len()).sum::<usize>(),
+            "skipped": skipped.len(),
+        })
+    );
+    Ok(())
+}
+
+/// The logs named on the command line, directories expanded (sorted, so the
+/// file's order does not depend on the file system).
+fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in args {
+        if p.is_dir() {
+            let mut inside: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("reading {}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|q| q.extension().is_some_and(|e| e == "jsonl"))
+                .collect();
+            inside.sort();
+            if inside.is_empty() {
+                bail!("{}: no *.jsonl session logs inside", p.display());
+            }
+            out.extend(inside);
+        } else if p.exists() {
+            out.push(p.clone());
+        } else {
+            bail!("{}: no such file or directory", p.display());
+        }
+    }
+    Ok(out)
+}
+
+fn read_one(path: &Path, every: u32) -> Result<(LogEntry, Sampled)> {
+    let text = std::fs::read_to_string(path).context("cannot read the log")?;
+    let lines = parse_log(&text)?;
+    let f = from_log(&lines)?;
+    let Some(Data::TrialStart(start)) = lines.first().map(|m| &m.data) else {
+        bail!("the first line is not a trial start");
+    };
+    let entry = LogEntry {
+        path: path.display().to_string(),
+        trial_id: lines[0].msg.trial_id.clone(),
+        mission: start.mission.clone(),
+        seed: start.seeds.parent,
+        steps: f.rows.len(),
+        m1_final: f.m1_final(),
+    };
+    Ok((entry, Sampled::new(&f, every)))
+}
+
+/// Writes the `.npz` and its manifest.
+pub fn write(
+    out: &Path,
+    missions: &[Sampled],
+    entries: &[LogEntry],
+    skipped: &[Skipped],
+    every: u32,
+    source: &str,
+    generate: Option<&serde_json::Value>,
+) -> Result<()> {
+    let rows: usize = missions.iter().map(|m| m.rows.len()).sum();
+    let flat: Vec<f32> = missions
+        .iter()
+        .flat_map(|m| m.rows.iter().flatten().copied())
+        .collect();
+    let features = Array2::from_shape_vec((rows, N_FEATURES), flat)?;
+    let concat = |f: fn(&Sampled) -> &[f32]| -> Array1<f32> {
+        missions.iter().flat_map(|m| f(m).iter().copied()).collect()
+    };
+    let step: Array1<i32> = missions
+        .iter()
+        .flat_map(|m| m.step.iter().copied())
+        .collect();
+    let mut offsets = vec![0i64];
+    for m in missions {
+        offsets.push(offsets.last().unwrap() + m.rows.len() as i64);
+    }
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let file = std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut npz = NpzWriter::new_compressed(std::io::BufWriter::new(file));
+    let add = |name: &str, r: Result<(), ndarray_npy::WriteNpzError>| {
+        r.with_context(|| format!("writing {name} to {}", out.display()))
+    };
+    add("features", npz.add_array("features", &features))?;
+    add("step", npz.add_array("step", &step))?;
+    add("m1", npz.add_array("m1", &concat(|m| &m.m1)))?;
+    add(
+        "m1_ahead",
+        npz.add_array("m1_ahead", &concat(|m| &m.m1_ahead)),
+    )?;
+    add("offsets", npz.add_array("offsets", &Array1::from(offsets)))?;
+    let finals: Array1<f32> = missions.iter().map(|m| m.m1_final).collect();
+    add("m1_final", npz.add_array("m1_final", &finals))?;
+    npz.finish()
+        .with_context(|| format!("finishing {}", out.display()))?;
+    let manifest = Manifest {
+        features_version: FEATURES_VERSION,
+        every,
+        window_steps: WINDOW_STEPS,
+        feature_names: FEATURE_NAMES,
+        source,
+        logs: entries,
+        skipped,
+        generate,
+    };
+    let path = manifest_path(out);
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// `FILE.npz` → `FILE.manifest.json`.
+pub fn manifest_path(npz: &Path) -> PathBuf {
+    npz.with_extension("manifest.json")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cmd::generate::record_episode;
+    use ndarray::Ix1;
+    use ndarray_npy::NpzReader;
+    use usar_core::agents::AgentParams;
+    use usar_core::grid::GridConfig;
+
+    fn args(logs: Vec<PathBuf>, out: PathBuf, every: u32) -> FeaturesArgs {
+        FeaturesArgs {
+            logs,
+            out,
+            every,
+            jobs: 2,
+            skip_invalid: false,
+        }
+    }
+
+    #[test]
+    fn the_npz_holds_every_log_s_rows_as_numpy_reads_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = GridConfig {
+            mission_steps: Some(200),
+            ..GridConfig::default()
+        };
+        let params = AgentParams::default();
+        let mut live = Vec::new();
+        for seed in [5, 6] {
+            let log = dir.path().join(format!("s{seed}.jsonl"));
+            live.push(record_episode(&config, &params, seed, Some(&log), Some(40)).unwrap());
+        }
+        let out = dir.path().join("f/features.npz");
+        run(&args(vec![dir.path().to_path_buf()], out.clone(), 40)).unwrap();
+        let mut npz = NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
+        let features: Array2<f32> = npz.by_name("features").unwrap();
+        let offsets: Array1<i64> = npz.by_name("offsets").unwrap();
+        let step: ndarray::Array<i32, Ix1> = npz.by_name("step").unwrap();
+        let finals: Array1<f32> = npz.by_name("m1_final").unwrap();
+        assert_eq!(features.dim(), (10, N_FEATURES));
+        assert_eq!(offsets.to_vec(), [0, 5, 10]);
+        assert_eq!(step.to_vec()[..5], [40, 80, 120, 160, 200]);
+        for (m, ep) in live.iter().enumerate() {
+            let f = ep.features.as_ref().unwrap();
+            assert_eq!(finals[m], ep.score as f32);
+            for (k, row) in f.rows.iter().enumerate() {
+                assert_eq!(features.row(m * 5 + k).to_vec(), row.to_vec());
+            }
+        }
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(manifest_path(&out)).unwrap()).unwrap();
+        assert_eq!(manifest["features_version"], FEATURES_VERSION);
+        assert_eq!(manifest["logs"][1]["seed"], 6);
+        assert_eq!(manifest["feature_names"][7], "time_in_seconds");
+    }
+
+    #[test]
+    fn a_bad_log_is_named_and_can_be_left_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = GridConfig {
+            mission_steps: Some(40),
+            ..GridConfig::default()
+        };
+        let good = dir.path().join("a.jsonl");
+        record_episode(&config, &AgentParams::default(), 1, Some(&good), None).unwrap();
+        let bad = dir.path().join("b.jsonl");
+        std::fs::write(&bad, "{\"not\": \"a log\"}\n").unwrap();
+        let out = dir.path().join("out.npz");
+        let err = run(&args(vec![dir.path().to_path_buf()], out.clone(), 1)).unwrap_err();
+        assert!(format!("{err:#}").contains("b.jsonl"), "{err:#}");
+        assert!(!out.exists(), "nothing half-written");
+        let mut a = args(vec![dir.path().to_path_buf()], out.clone(), 1);
+        a.skip_invalid = true;
+        run(&a).unwrap();
+        let manifest = std::fs::read_to_string(manifest_path(&out)).unwrap();
+        assert!(manifest.contains("b.jsonl") && manifest.contains("skipped"));
+        let missing = run(&args(vec![dir.path().join("nope")], out, 1)).unwrap_err();
+        assert!(format!("{missing:#}").contains("no such file"));
+    }
+}
