@@ -45,6 +45,9 @@ enum Command {
     /// Forecasting features of session logs (the thesis's 18 values per
     /// step) as an .npz that numpy reads, with a manifest.
     Features(cmd::features::FeaturesArgs),
+    /// Fit the planning agents' parameters so their missions' features
+    /// match a target set of sessions (coordinate search; writes a report).
+    Calibrate(cmd::calibrate::CalibrateArgs),
     /// Re-simulate a session log and check it reproduces its final state
     /// (exit 1: unreadable or malformed, 2: divergence); --serve then opens
     /// it in the browser's watch view.
@@ -59,6 +62,7 @@ fn main() {
         Command::Serve(args) => cmd::serve::run(&args),
         Command::Generate(args) => cmd::generate::run(&args),
         Command::Features(args) => cmd::features::run(&args),
+        Command::Calibrate(args) => cmd::calibrate::run(&args),
         Command::Replay(args) => match cmd::replay::main(&args) {
             0 => Ok(()),
             code => std::process::exit(code),

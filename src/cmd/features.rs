@@ -157,7 +157,7 @@ pub fn run(args: &FeaturesArgs) -> Result<()> {
 
 /// The logs named on the command line, directories expanded (sorted, so the
 /// file's order does not depend on the file system).
-fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
+pub fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in args {
         if p.is_dir() {
@@ -180,7 +180,7 @@ fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn read_one(path: &Path, every: u32) -> Result<(LogEntry, Sampled)> {
+pub fn read_one(path: &Path, every: u32) -> Result<(LogEntry, Sampled)> {
     let text = std::fs::read_to_string(path).context("cannot read the log")?;
     let lines = parse_log(&text)?;
     let f = from_log(&lines)?;

@@ -5,6 +5,7 @@
 //! - [`graph`]: `usar graph stats|baselines`;
 //! - [`bench`]: `usar bench grid|graph|web`;
 //! - [`generate`]: `usar generate`;
+//! - [`calibrate`]: `usar calibrate`;
 //! - [`features`]: `usar features` (also the `.npz` writer of `generate --features`);
 //! - [`replay`]: `usar replay LOG`;
 //! - [`serve`]: `usar serve`.
@@ -12,6 +13,7 @@
 //! This is the only place that reads and writes files for `usar-core`.
 
 pub mod bench;
+pub mod calibrate;
 pub mod features;
 pub mod generate;
 pub mod graph;
