@@ -307,6 +307,11 @@ mod tests {
         assert!(last[REGULAR + 2] > 0.0, "regular victims were stabilized");
         assert_eq!(last[7], 900.0, "time in seconds at the last step");
         assert_eq!(live.windows().len(), WINDOWS);
+        assert_eq!(
+            t.feature_windows(),
+            live.windows(),
+            "the trial keeps the same windows"
+        );
     }
 
     #[test]

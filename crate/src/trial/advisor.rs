@@ -7,6 +7,7 @@
 //! exactly whatever an advisor (or the floating point of a model inside one)
 //! did.
 
+use crate::features::FeatureRow;
 use crate::grid::{Event, GridSim, N_AGENTS};
 use crate::log::{ChatData, PlayerSpec};
 
@@ -15,6 +16,9 @@ use crate::log::{ChatData, PlayerSpec};
 pub struct AdvisorContext<'a> {
     /// The whole state (an advisor may know more than any player).
     pub sim: &'a GridSim,
+    /// The forecasting features at each window end so far
+    /// ([`Trial::feature_windows`](super::Trial::feature_windows)).
+    pub windows: &'a [FeatureRow],
     pub players: &'a [PlayerSpec; N_AGENTS],
     /// The events of the tick.
     pub events: &'a [Event],

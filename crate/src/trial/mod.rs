@@ -33,6 +33,7 @@ pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use frame::PlayerFrame;
 
 use crate::agents::{AgentParams, MsgKind, ParamsError, RandomTeam, Team};
+use crate::features::{FeatureRow, FeatureTracker, WINDOW_STEPS, mission_step};
 use crate::grid::{
     AgentInput, ConfigError, Event, GridConfig, GridSim, N_AGENTS, StepOutcome, own_events,
     victim_code,
@@ -186,6 +187,10 @@ pub struct Trial {
     /// Time of the last tick (AI chat of the next tick is stamped with it).
     last_ms: i64,
     stopped: bool,
+    /// The forecasting features, read after every tick; only the window-end
+    /// rows are kept (90 rows, not 3600, per session on a server).
+    features: FeatureTracker,
+    windows: Vec<FeatureRow>,
 }
 
 impl Trial {
@@ -244,7 +249,10 @@ impl Trial {
             }
             None => None,
         };
+        let features = FeatureTracker::new(&sim);
         Ok(Trial {
+            features,
+            windows: Vec::new(),
             sim,
             seats,
             players,
@@ -386,6 +394,13 @@ impl Trial {
         self.sim.score()
     }
 
+    /// The forecasting features at the end of each 10 s window of the
+    /// mission so far ([`crate::features::MissionFeatures::windows`] of this
+    /// trial): what a score forecaster reads.
+    pub fn feature_windows(&self) -> &[FeatureRow] {
+        &self.windows
+    }
+
     fn check_seat(&self, seat: usize) -> Result<(), TrialError> {
         match self.seats.get(seat) {
             None => Err(TrialError::NoSeat { seat }),
@@ -476,6 +491,11 @@ impl Trial {
             chat.push(self.record_chat(sender, to, text, self.last_ms)?);
         }
         let outcome = self.sim.step(&inputs);
+        if let Some(row) = self.features.observe(&self.sim)
+            && mission_step(&self.sim).is_some_and(|k| k % WINDOW_STEPS == 0)
+        {
+            self.windows.push(row);
+        }
         if let Some(rec) = self.recorder.as_mut() {
             self.outbox
                 .extend(rec.step_late(&self.sim, &inputs, late, now_ms)?);
@@ -515,6 +535,7 @@ impl Trial {
         for advisor in &mut advisors {
             let ctx = AdvisorContext {
                 sim: &self.sim,
+                windows: &self.windows,
                 players: &self.players,
                 events: self.sim.events(),
                 chat,
