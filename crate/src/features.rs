@@ -183,6 +183,38 @@ impl FeatureTracker {
     }
 }
 
+/// A [`FeatureTracker`] that keeps only the rows at window ends: what a
+/// running trial or a replay view holds for a forecaster (90 rows).
+#[derive(Clone, Debug)]
+pub struct FeatureWindows {
+    tracker: FeatureTracker,
+    windows: Vec<FeatureRow>,
+}
+
+impl FeatureWindows {
+    /// For the mission `sim` plays (call before its first step).
+    pub fn new(sim: &GridSim) -> FeatureWindows {
+        FeatureWindows {
+            tracker: FeatureTracker::new(sim),
+            windows: Vec::new(),
+        }
+    }
+
+    /// Reads the step `sim` has just taken.
+    pub fn observe(&mut self, sim: &GridSim) {
+        if let Some(row) = self.tracker.observe(sim)
+            && mission_step(sim).is_some_and(|k| k % WINDOW_STEPS == 0)
+        {
+            self.windows.push(row);
+        }
+    }
+
+    /// The window-end rows so far.
+    pub fn windows(&self) -> &[FeatureRow] {
+        &self.windows
+    }
+}
+
 /// The mission step `sim` is at (1 after the first mission step), `None`
 /// during planning.
 pub fn mission_step(sim: &GridSim) -> Option<u32> {

@@ -38,6 +38,10 @@ pub const MARKERS: &str = "markers";
 pub const BACKEND: &str = "backend";
 /// Frame statistics and context losses (`data-*`).
 pub const PERF: &str = "perf";
+/// The projected final score (`data-state`: off, waiting, loading, ready,
+/// failed; `data-m1`, `data-low`, `data-high`, `data-window`).
+pub const FORECAST: &str = "forecast";
+pub const FORECAST_M1: &str = "forecast-m1";
 /// Who the AI teammates are (`data-ai`).
 pub const AI_NOTE: &str = "ai-note";
 

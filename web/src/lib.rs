@@ -14,13 +14,15 @@
 //!    the requestAnimationFrame loop driving a `shell::Page`, the `#perf`
 //!    recorder, the graphics set-up, the status line and error display.
 //! 3. Drawing and page helpers: `gfx` (wgpu on the canvas, context loss),
-//!    `render`, `gpu`, `scene`, `graph_scene`, `camera`, `hud`; `keys` (key
+//!    `render`, `gpu`, `scene`, `graph_scene`, `camera`, `hud`; `forecast`
+//!    (the HUD's projected score, from the model the second wasm module runs);
+//!    `keys` (key
 //!    map) and `session` (collects the session log a trial writes). They know
 //!    nothing of the shell or pages.
 //! 4. `dom`: element ids (constants) and small `web_sys` helpers. Imports
 //!    nothing from the crate.
 //!
-//! The pure modules (`camera`, `scene`, `graph_scene`, `hud`, `keys`,
+//! The pure modules (`camera`, `scene`, `graph_scene`, `hud`, `keys`, `forecast`'s projection,
 //! `session`, `shell`'s clock and parameters) also build natively, so their
 //! unit tests run without a browser.
 //!
@@ -33,6 +35,7 @@
 //! drawing code. Only the spectator's page (watch) reads `Trial::sim`.
 
 pub mod camera;
+pub mod forecast;
 pub mod graph_scene;
 pub mod hud;
 pub mod keys;

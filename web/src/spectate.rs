@@ -8,6 +8,7 @@
 //! followed agent's first-person frame from it, so the same drawing code
 //! serves every source.
 
+use usar_core::features::{FeatureRow, FeatureWindows};
 use usar_core::grid::{FovParams, GridSim, N_AGENTS, Visibility, encode_cell, victim_code};
 use usar_core::log::{ChatData, Data, Message, ReplayError, Replayer, TrialStart, VictimCounts};
 use usar_core::trial::PlayerFrame;
@@ -72,6 +73,8 @@ pub struct Playback {
     replayer: Option<Replayer>,
     /// State lines among `lines` (the steps the known log reaches).
     steps: u32,
+    /// The forecasting features of the steps taken.
+    features: Option<FeatureWindows>,
 }
 
 impl Playback {
@@ -123,6 +126,11 @@ impl Playback {
         self.sim().map_or(0, GridSim::step_count)
     }
 
+    /// The forecasting features at each window end of the steps taken.
+    pub fn feature_windows(&self) -> &[FeatureRow] {
+        self.features.as_ref().map_or(&[], FeatureWindows::windows)
+    }
+
     /// The trial-stop line has been taken.
     pub fn stopped(&self) -> bool {
         self.replayer.as_ref().is_some_and(Replayer::stopped)
@@ -134,15 +142,19 @@ impl Playback {
         let mut out = Stepped::default();
         while self.taken < self.lines.len() && !out.stepped {
             let m = &self.lines[self.taken];
+            let is_state = matches!(m.data, Data::State(_));
             match self.replayer.as_mut() {
-                None => self.replayer = Some(Replayer::new(m)?),
+                None => (self.replayer, self.features) = begin(m)?,
                 Some(r) => {
                     let chats = r.chats().len();
                     r.push(m)?;
                     out.chat.extend_from_slice(&r.chats()[chats..]);
+                    if is_state && let Some(f) = self.features.as_mut() {
+                        f.observe(r.sim());
+                    }
                 }
             }
-            out.stepped = matches!(m.data, Data::State(_));
+            out.stepped = is_state;
             self.taken += 1;
         }
         Ok(out)
@@ -155,9 +167,10 @@ impl Playback {
         let step = step.min(self.steps);
         if self.replayer.is_none() || step < self.step_count() {
             self.replayer = None;
+            self.features = None;
             self.taken = 0;
             if let Some(first) = self.lines.first() {
-                self.replayer = Some(Replayer::new(first)?);
+                (self.replayer, self.features) = begin(first)?;
                 self.taken = 1;
             }
         }
@@ -166,6 +179,13 @@ impl Playback {
         }
         Ok(())
     }
+}
+
+/// A replayer from the trial-start line, and the features of its steps.
+fn begin(first: &Message) -> Result<(Option<Replayer>, Option<FeatureWindows>), ReplayError> {
+    let r = Replayer::new(first)?;
+    let f = FeatureWindows::new(r.sim());
+    Ok((Some(r), Some(f)))
 }
 
 /// The chat names of a log's players: "name (role)".
@@ -237,6 +257,9 @@ mod tests {
         let end = p.sim().unwrap().state_hash();
         assert_eq!(end, t.sim().state_hash());
         assert_eq!(replay(&lines).unwrap().state_hash, end);
+        // The replay's forecasting features are the trial's own.
+        assert_eq!(p.feature_windows().len(), 4);
+        assert_eq!(p.feature_windows(), t.feature_windows());
         // Back to step 40 (a fresh replayer), forward to 100, back to 0, to the end.
         p.seek(40).unwrap();
         assert_eq!(p.step_count(), 40);
@@ -245,6 +268,11 @@ mod tests {
         assert_eq!(p.step_count(), 100);
         p.seek(40).unwrap();
         assert_eq!(p.sim().unwrap().state_hash(), at40);
+        assert_eq!(
+            p.feature_windows(),
+            &t.feature_windows()[..1],
+            "seeking back forgets"
+        );
         p.seek(0).unwrap();
         assert_eq!(p.step_count(), 0);
         assert!(p.sim().is_some(), "the trial start is taken");

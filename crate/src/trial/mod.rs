@@ -33,7 +33,7 @@ pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use frame::PlayerFrame;
 
 use crate::agents::{AgentParams, MsgKind, ParamsError, RandomTeam, Team};
-use crate::features::{FeatureRow, FeatureTracker, WINDOW_STEPS, mission_step};
+use crate::features::{FeatureRow, FeatureWindows};
 use crate::grid::{
     AgentInput, ConfigError, Event, GridConfig, GridSim, N_AGENTS, StepOutcome, own_events,
     victim_code,
@@ -189,8 +189,7 @@ pub struct Trial {
     stopped: bool,
     /// The forecasting features, read after every tick; only the window-end
     /// rows are kept (90 rows, not 3600, per session on a server).
-    features: FeatureTracker,
-    windows: Vec<FeatureRow>,
+    features: FeatureWindows,
 }
 
 impl Trial {
@@ -249,10 +248,8 @@ impl Trial {
             }
             None => None,
         };
-        let features = FeatureTracker::new(&sim);
         Ok(Trial {
-            features,
-            windows: Vec::new(),
+            features: FeatureWindows::new(&sim),
             sim,
             seats,
             players,
@@ -398,7 +395,7 @@ impl Trial {
     /// mission so far ([`crate::features::MissionFeatures::windows`] of this
     /// trial): what a score forecaster reads.
     pub fn feature_windows(&self) -> &[FeatureRow] {
-        &self.windows
+        self.features.windows()
     }
 
     fn check_seat(&self, seat: usize) -> Result<(), TrialError> {
@@ -491,11 +488,7 @@ impl Trial {
             chat.push(self.record_chat(sender, to, text, self.last_ms)?);
         }
         let outcome = self.sim.step(&inputs);
-        if let Some(row) = self.features.observe(&self.sim)
-            && mission_step(&self.sim).is_some_and(|k| k % WINDOW_STEPS == 0)
-        {
-            self.windows.push(row);
-        }
+        self.features.observe(&self.sim);
         if let Some(rec) = self.recorder.as_mut() {
             self.outbox
                 .extend(rec.step_late(&self.sim, &inputs, late, now_ms)?);
@@ -535,7 +528,7 @@ impl Trial {
         for advisor in &mut advisors {
             let ctx = AdvisorContext {
                 sim: &self.sim,
-                windows: &self.windows,
+                windows: self.features.windows(),
                 players: &self.players,
                 events: self.sim.events(),
                 chat,

@@ -12,6 +12,7 @@
 //! from a server.
 
 use crate::dom::{self, AI_NOTE, CHAT_INPUT, DOWNLOAD_LOG, MISSION, ROLE};
+use crate::forecast::Forecast;
 use crate::gfx::Gfx;
 use crate::keys;
 use crate::participant::{self, Participant};
@@ -41,6 +42,11 @@ struct Solo {
     clock: Clock,
     session: Session,
     gfx: Gfx,
+    /// The projected final score (an advisor's output, from the trial's
+    /// feature windows; it reaches the HUD only).
+    forecast: Forecast,
+    /// The mission's highest possible score (public: the victims' count).
+    max_score: u32,
 }
 
 impl Solo {
@@ -98,6 +104,8 @@ impl Page for Solo {
     fn hud(&mut self) {
         let hud = self.view.hud(&self.frame, &self.gfx);
         shell::status(hud.phase, hud.step, &hud.status);
+        self.forecast
+            .update(self.trial.feature_windows(), hud.score, self.max_score);
         if hud.ended() {
             dom::set_attr(
                 DOWNLOAD_LOG,
@@ -113,7 +121,11 @@ impl Page for Solo {
 
     fn draw(&mut self) -> bool {
         let t = self.clock.fraction();
-        self.view.draw(&self.frame, &mut self.gfx, t)
+        let drew = self.view.draw(&self.frame, &mut self.gfx, t);
+        if drew {
+            self.forecast.drawn();
+        }
+        drew
     }
 }
 
@@ -130,9 +142,11 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     let others: Vec<_> = Role::ALL.into_iter().filter(|&r| r != p.role).collect();
     config.roles = [p.role, others[0], others[1]];
     // The public part of the mission: the plan and the mission's name.
-    let plan = Catalog::shared()
-        .plan(&config.mission, &config.region)
+    let scenario = Catalog::shared()
+        .scenario(&config.mission, &config.region)
         .map_err(|e| e.to_string())?;
+    let max_score = scenario.mission.max_score();
+    let plan = scenario.into_plan();
     let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
     let roles = config.roles;
     let me_name = format!("{} (you)", p.role.name());
@@ -175,6 +189,8 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
         session,
         gfx,
+        forecast: Forecast::new(p.forecast),
+        max_score,
     };
     game.observe();
     game.refresh();

@@ -23,6 +23,7 @@ use crate::dom::{
     MISSION, NOTICE, PAUSE, POSE, ROLE, SCORE, SEEK, SPEED, STEP_ONCE, WATCH_CONTROLS,
     WATCH_MODE_CLASS, WATCH_SOURCE,
 };
+use crate::forecast::Forecast;
 use crate::gfx::Gfx;
 use crate::remote::{self, Then};
 use crate::render::{View, Viewport};
@@ -32,6 +33,7 @@ use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params, Socket, Socke
 use crate::spectate::{self, Playback};
 use std::cell::RefCell;
 use std::rc::Rc;
+use usar_core::features::FeatureRow;
 use usar_core::grid::{GridConfig, GridSim, HZ, N_AGENTS, Phase, Visibility};
 use usar_core::log::{ChatData, parse_log};
 use usar_core::map::CellIdx;
@@ -89,9 +91,20 @@ struct Watch {
     gfx: Gfx,
     ended_shown: bool,
     scene_key: u64,
+    /// The projected final score of the watched team.
+    forecast: Forecast,
 }
 
 /// The simulator of the watched trial (none before a live session's first line).
+/// The forecasting features at each window end of the watched trial so far.
+fn windows_of(source: &Source) -> &[FeatureRow] {
+    match source {
+        Source::Local(t) => t.feature_windows(),
+        Source::Live(l) => l.play.feature_windows(),
+        Source::Log(p) => p.feature_windows(),
+    }
+}
+
 fn sim_of(source: &Source) -> Option<&GridSim> {
     match source {
         Source::Local(t) => Some(t.sim()),
@@ -398,6 +411,11 @@ impl Page for Watch {
         let text = format!("{phase} {left}{paused}");
         shell::status(phase, sim.step_count(), &text);
         dom::set_text(SCORE, &sim.score().to_string());
+        self.forecast.update(
+            windows_of(&self.source),
+            sim.score(),
+            sim.mission().max_score(),
+        );
         let team = match &self.source {
             Source::Local(t) => t.team(),
             _ => None,
@@ -480,7 +498,11 @@ impl Page for Watch {
                 key: self.scene_key * 2 + 2,
             });
         }
-        self.gfx.draw((cw, ch), &views)
+        let drew = self.gfx.draw((cw, ch), &views);
+        if drew {
+            self.forecast.drawn();
+        }
+        drew
     }
 }
 
@@ -591,6 +613,7 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Watch>>, String> {
         session,
         gfx,
         ended_shown: false,
+        forecast: Forecast::new(p.forecast),
         scene_key: 1,
     };
     w.ensure_view();

@@ -32,11 +32,14 @@ pub struct Params {
     /// The protocol version the page claims (`protocol=`; tests of a version
     /// mismatch only; the page's own version without it).
     pub protocol: Option<u32>,
+    /// The projected final score on the HUD (`forecast=off` hides it and
+    /// loads no model).
+    pub forecast: bool,
 }
 
 impl Params {
     /// The query keys read by [`Params::from_pairs`].
-    pub const KEYS: [&'static str; 13] = [
+    pub const KEYS: [&'static str; 14] = [
         "mode",
         "mission",
         "role",
@@ -50,6 +53,7 @@ impl Params {
         "planning",
         "mission_steps",
         "protocol",
+        "forecast",
     ];
 
     /// Parses `key=value` pairs (already URL-decoded); unknown keys are ignored,
@@ -69,6 +73,7 @@ impl Params {
             log: None,
             options: TeamOptions::default(),
             protocol: None,
+            forecast: true,
         };
         let text = |v: &str| Some(v.trim().to_string()).filter(|v| !v.is_empty());
         for (k, v) in pairs {
@@ -109,6 +114,7 @@ impl Params {
                 }
                 "mission_steps" => p.options.mission_steps = v.parse().ok().filter(|&s| s > 0),
                 "protocol" => p.protocol = v.parse().ok(),
+                "forecast" => p.forecast = !matches!(v, "off" | "0" | "false" | "no"),
                 _ => {}
             }
         }
@@ -139,6 +145,9 @@ mod tests {
         assert_eq!((d.seed, d.speed, d.role), (1, 1.0, Role::Medic));
         assert_eq!(d.role_choice, None);
         assert_eq!(d.options, TeamOptions::default());
+        assert!(p.forecast && d.forecast, "the projection is on by default");
+        assert!(!Params::from_pairs([("forecast", "off")]).forecast);
+        assert!(Params::from_pairs([("forecast", "on")]).forecast);
     }
 
     /// Hosted play takes only the team options the URL names, so a joining
