@@ -1,0 +1,66 @@
+"""PNG figures: RMSE against training time, and the calibration histograms."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import data  # noqa: E402
+
+STANDIN = "stand-ins: no human data yet"
+COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+
+
+def curves(runs: list[tuple[str, Path]], title: str, out: Path) -> None:
+    """RMSE (train dashed, validation solid) against training time, all windows and final window."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    for (label, run), color in zip(runs, COLORS):
+        m = json.loads((run / "metrics.json").read_text())
+        t = [p["time_s"] / 60 for p in m["curve"]]
+        for ax, key in zip(axes, ["rmse_all", "rmse_final"]):
+            ax.plot(t, [p[f"val_{key}"] for p in m["curve"]], color=color, label=f"{label} validation")
+            ax.plot(t, [p[f"train_{key}"] for p in m["curve"]], color=color, ls="--", alpha=0.7,
+                    label=f"{label} train")
+    val = m["val"]["name"]
+    axes[0].set_title(f"RMSE over all 90 windows (validation: {val})")
+    axes[1].set_title("RMSE at the final window")
+    for ax in axes:
+        ax.set_xlabel("training time (min, models trained concurrently)")
+        ax.set_ylabel("RMSE (M1 points)")
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"{title} ({STANDIN})", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+
+
+def calibration(sets: list[tuple[str, data.Missions]], out: Path) -> None:
+    """Per-feature histograms of window-end rows, the sets overlaid; plus M1 per window and final."""
+    panels = [(name, lambda s, i=i: s.rows()[:, i]) for i, name in enumerate(data.FEATURE_NAMES)]
+    panels.append(("m1 (window ends)", lambda s: s.m1.reshape(-1)))
+    panels.append(("m1_final", lambda s: s.m1_final))
+    fig, axes = plt.subplots(4, 5, figsize=(16, 11))
+    for ax, (name, get) in zip(axes.flat, panels):
+        values = [get(s) for _, s in sets]
+        lo = min(v.min() for v in values)
+        hi = max(v.max() for v in values)
+        bins = np.linspace(lo, hi if hi > lo else lo + 1, 31)
+        for (label, _), v, color in zip(sets, values, COLORS):
+            ax.hist(v, bins=bins, density=True, histtype="step", lw=1.4, color=color, label=label)
+        ax.set_title(name, fontsize=9)
+        ax.tick_params(labelsize=7)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle("Window-end feature distributions: D_h (human stand-in config) vs synthetic agents "
+                 f"before and after `usar calibrate` ({STANDIN})", fontsize=11)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=70)
+    plt.close(fig)
