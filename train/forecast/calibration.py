@@ -63,6 +63,13 @@ def main() -> None:
         hold = data.load(a.holdout, "D_vh")
         report["holdout"] = {"file": a.holdout, "missions": len(hold), "distances": distances(target, hold)}
         sets.append(("D_vh (same config as D_h)", hold))
+    named = {"target": target, "before": before, "after": after}
+    if a.holdout:
+        named["holdout"] = hold
+    for k, s in named.items():
+        report[k]["m1_final_mean"] = float(s.m1_final.mean())
+        report[k]["m1_final_std"] = float(s.m1_final.std())
+        report[k]["seeds"] = [min(s.seeds()), max(s.seeds())] if s.seeds() else None
     for k in ("before", "after", "holdout"):
         if k in report:
             d = report[k]["distances"]

@@ -17,11 +17,11 @@ N_FEATURES = 18
 WINDOW_STEPS = 40
 WINDOWS = 90
 
-FEATURE_NAMES = [
-    "x_med", "z_med", "x_eng", "z_eng", "x_tra", "z_tra",
-    "ratio_unvisited", "time_s",
-    "reg_discovered", "reg_moved", "reg_stabilized", "reg_signaled", "reg_evacuated",
-    "crit_discovered", "crit_moved", "crit_stabilized", "crit_signaled", "crit_evacuated",
+FEATURE_NAMES = [  # as the manifest names them (usar_core::features::FEATURE_NAMES)
+    "medic_x", "medic_z", "engineer_x", "engineer_z", "transporter_x", "transporter_z",
+    "ratio_unvisited", "time_in_seconds",
+    "regular_discovered", "regular_moved", "regular_stabilized", "regular_signaled", "regular_evacuated",
+    "critical_discovered", "critical_moved", "critical_stabilized", "critical_signaled", "critical_evacuated",
 ]
 
 
@@ -65,6 +65,8 @@ def load(path: str | Path, name: str | None = None) -> Missions:
     manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
     if manifest.get("features_version", 1) != 1:
         raise ValueError(f"{path}: features_version {manifest['features_version']}, expected 1")
+    if manifest.get("feature_names", FEATURE_NAMES) != FEATURE_NAMES:
+        raise ValueError(f"{path}: feature names {manifest['feature_names']} differ from {FEATURE_NAMES}")
     n = len(offsets) - 1
     x = np.zeros((n, WINDOWS, N_FEATURES), np.float32)
     m1 = np.zeros((n, WINDOWS), np.float32)

@@ -52,7 +52,10 @@ def calibration(sets: list[tuple[str, data.Missions]], out: Path) -> None:
         values = [get(s) for _, s in sets]
         lo = min(v.min() for v in values)
         hi = max(v.max() for v in values)
-        bins = np.linspace(lo, hi if hi > lo else lo + 1, 31)
+        if all(np.all(v == np.round(v)) for v in values) and hi - lo <= 40:
+            bins = np.arange(lo - 0.5, hi + 1.5)  # counts: one bin per integer
+        else:
+            bins = np.linspace(lo, hi if hi > lo else lo + 1, 31)
         for (label, _), v, color in zip(sets, values, COLORS):
             ax.hist(v, bins=bins, density=True, histtype="step", lw=1.4, color=color, label=label)
         ax.set_title(name, fontsize=9)
