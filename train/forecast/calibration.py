@@ -49,6 +49,8 @@ def main() -> None:
     p.add_argument("--before", required=True, help="default agent params")
     p.add_argument("--after", required=True, help="calibrated agent params")
     p.add_argument("--holdout", help="another set of the target config (D_vh), for reference")
+    p.add_argument("--report", type=Path, help="usar calibrate's report JSON, for its statistics' histograms")
+    p.add_argument("--report-png", type=Path)
     p.add_argument("--json", type=Path, required=True)
     p.add_argument("--png", type=Path, required=True)
     a = p.parse_args()
@@ -78,6 +80,14 @@ def main() -> None:
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps(report, indent=1) + "\n")
     plots.calibration(sets, a.png)
+    if a.report:
+        cal = json.loads(a.report.read_text())
+        report["usar_calibrate"] = {"distance_before": cal["before"]["distance"],
+                                    "distance_after": cal["after"]["distance"],
+                                    "m1_before": cal["before"]["m1_mean"], "m1_after": cal["after"]["m1_mean"],
+                                    "evaluations": len(cal["evaluations"]), "seconds": cal["seconds"]}
+        a.json.write_text(json.dumps(report, indent=1) + "\n")
+        plots.calibration_statistics(cal, a.report_png)
     print(json.dumps({k: report[k].get("mean_over_features") for k in ("before", "after", "holdout") if k in report}))
 
 

@@ -67,3 +67,31 @@ def calibration(sets: list[tuple[str, data.Missions]], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=70)
     plt.close(fig)
+
+
+def calibration_statistics(report: dict, out: Path) -> None:
+    """The mission-level statistics `usar calibrate` matched, from its report: target, start, fit."""
+    stats = report["stats"]
+    cols = 6
+    rows = (len(stats) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(18, 3 * rows))
+    labels = [("target", "D_h (target)"), ("before", "default agents (start)"), ("after", "calibrated (fit)")]
+    for ax, s in zip(axes.flat, stats):
+        values = [np.asarray(s[k], float) for k, _ in labels]
+        lo, hi = min(v.min() for v in values), max(v.max() for v in values)
+        bins = np.linspace(lo, hi if hi > lo else lo + 1, 16)
+        for (_, label), v, color in zip(labels, values, COLORS):
+            ax.hist(v, bins=bins, density=True, histtype="step", lw=1.4, color=color, label=label)
+        ax.set_title(s["name"], fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(stats):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    b, a = report["before"]["distance"], report["after"]["distance"]
+    fig.suptitle(f"`usar calibrate` statistics per mission ({report['target_missions']} target missions, "
+                 f"{report['episodes']} per candidate): distance {b:.2f} before, {a:.2f} after ({STANDIN})",
+                 fontsize=11)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=60)
+    plt.close(fig)

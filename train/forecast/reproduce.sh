@@ -77,6 +77,7 @@ cd "$ROOT/train"
 stamp "calibration distances and histograms"
 "$PY" -m forecast.calibration --target "$DATA/dh.npz" --before "$DATA/default.npz" \
     --after "$DATA/df.npz" --holdout "$DATA/dvh.npz" \
+    --report "$RESULTS/calibrate-report.json" --report-png forecast/figures/calibration-statistics.png \
     --json "$RESULTS/calibration.json" --png forecast/figures/calibration.png
 lap distances
 
