@@ -1,0 +1,59 @@
+//! Lists the shipped models for the tests: every `static/models/NAME.json`
+//! with `NAME.onnx` and `NAME.golden.json` beside it becomes an entry of
+//! `$OUT_DIR/shipped_models.rs` (embedded with `include_bytes!`, so the wasm
+//! tests have them too). No models yet: an empty list.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn main() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../static/models");
+    println!("cargo:rerun-if-changed={}", dir.display());
+    let mut names = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(&dir) {
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let Some(file) = path.file_name().and_then(|f| f.to_str()) else {
+                continue;
+            };
+            let Some(name) = file.strip_suffix(".json") else {
+                continue;
+            };
+            if name.ends_with(".golden") {
+                continue;
+            }
+            let onnx = dir.join(format!("{name}.onnx"));
+            let golden = dir.join(format!("{name}.golden.json"));
+            if onnx.is_file() && golden.is_file() {
+                for p in [&path, &onnx, &golden] {
+                    println!("cargo:rerun-if-changed={}", p.display());
+                }
+                names.push(name.to_string());
+            }
+        }
+    }
+    names.sort();
+    let mut out = String::from(
+        "/// (name, ONNX bytes, card text, golden text) of each shipped model.\n\
+         pub const SHIPPED_MODELS: &[(&str, &[u8], &str, &str)] = &[\n",
+    );
+    for name in &names {
+        let p = |suffix: &str| {
+            format!(
+                "{:?}",
+                dir.join(format!("{name}{suffix}")).display().to_string()
+            )
+        };
+        writeln!(
+            out,
+            "    ({name:?}, include_bytes!({}), include_str!({}), include_str!({})),",
+            p(".onnx"),
+            p(".json"),
+            p(".golden.json")
+        )
+        .unwrap();
+    }
+    out.push_str("];\n");
+    let dest = Path::new(&std::env::var("OUT_DIR").unwrap()).join("shipped_models.rs");
+    std::fs::write(dest, out).unwrap();
+}
