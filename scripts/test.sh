@@ -12,12 +12,15 @@ cargo fmt --all -- --check
 step "cargo clippy -- -D warnings (native, and the browser crate for wasm32)"
 cargo clippy --workspace --all-targets -- -D warnings
 cargo clippy -p usar-web --target wasm32-unknown-unknown -- -D warnings
+cargo clippy -p usar-forecast --target wasm32-unknown-unknown -- -D warnings
 step "cargo test --workspace"
 cargo test --workspace
 step "wasm-pack test --headless --chrome crate"
 wasm-pack test --headless --chrome crate
 step "wasm-pack test --headless --chrome web"
 wasm-pack test --headless --chrome web
+step "wasm-pack test --headless --chrome forecast (tract against the golden vectors)"
+wasm-pack test --headless --chrome forecast
 step "browser end-to-end tests (Playwright, Debian's Chromium)"
 bash scripts/build-web.sh
 cargo build -p usar

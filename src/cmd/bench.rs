@@ -1,6 +1,7 @@
 //! `usar bench …`: throughput of the simulators on one core (`grid`,
-//! `graph`), and the browser client's budgets (`web`, measured in headless
-//! Chromium by `scripts/bench-web.sh`).
+//! `graph`), the browser client's budgets (`web`, measured in headless
+//! Chromium by `scripts/bench-web.sh`), and the forecasting model's load
+//! time and latency with tract and onnxruntime (`forecast`).
 //!
 //! `usar bench grid`: full mission map, three agents, uniformly random basic actions (drawn up
 //! front so the generator's cost is not measured), no planning stage, episodes
@@ -36,6 +37,9 @@ pub enum BenchCommand {
     /// Trial server: N bot teams (three WebSocket clients each) over
     /// loopback for a bounded time; tick lateness and bytes per client.
     Serve(BenchServeArgs),
+    /// Forecasting model: load + optimize time and one forecast over a full
+    /// mission (90 windows) with tract, and with onnxruntime when Python has it.
+    Forecast(BenchForecastArgs),
 }
 
 pub fn run(cmd: BenchCommand) -> Result<()> {
@@ -44,6 +48,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         BenchCommand::Grid(args) => grid_cli(&args),
         BenchCommand::Web(args) => web(&args),
         BenchCommand::Serve(args) => serve(&args),
+        BenchCommand::Forecast(args) => forecast_cli(&args),
     }
 }
 
@@ -375,5 +380,259 @@ fn web(args: &BenchWebArgs) -> Result<()> {
         .status()
         .with_context(|| format!("running {}", script.display()))?;
     anyhow::ensure!(status.success(), "{} failed ({status})", script.display());
+    Ok(())
+}
+
+/// `usar bench forecast` arguments.
+#[derive(Args, Debug)]
+pub struct BenchForecastArgs {
+    /// The model; its card is the `.json` beside it, and its golden input
+    /// (`.golden.json`), if there, is the input timed.
+    #[arg(long, default_value = "static/models/forecast-long.onnx")]
+    pub model: PathBuf,
+    /// Forecasts timed (after one warm-up).
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u32).range(1..))]
+    pub iters: u32,
+    /// Loads timed (load + optimize from the bytes in memory).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    pub loads: u32,
+    /// Skip onnxruntime even when Python has it.
+    #[arg(long)]
+    pub no_ort: bool,
+    /// Exactly one JSON line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Median and 95th percentile of a sample, in milliseconds.
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct Latency {
+    pub median: f64,
+    pub p95: f64,
+    pub iters: usize,
+}
+
+impl Latency {
+    fn of(mut ms: Vec<f64>) -> Latency {
+        ms.sort_by(f64::total_cmp);
+        let n = ms.len();
+        Latency {
+            median: ms[n / 2],
+            p95: ms[(n * 95 / 100).min(n - 1)],
+            iters: n,
+        }
+    }
+}
+
+/// What `usar bench forecast --json` prints.
+#[derive(Debug, Serialize)]
+pub struct ForecastBench {
+    pub model: String,
+    pub kind: usar_forecast::Kind,
+    pub onnx_bytes: usize,
+    /// Rows of history forecast (a full 15-minute mission).
+    pub rows: usize,
+    /// Where the timed input came from: "golden" or "synthetic".
+    pub input: &'static str,
+    /// Load + optimize (tract), over `--loads` runs.
+    pub load_ms: Latency,
+    /// One forecast over `rows` rows (tract, one thread).
+    pub forecast_ms: Latency,
+    pub onnxruntime: OrtBench,
+}
+
+/// onnxruntime's figures on the same model and input, or why there are none.
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+pub enum OrtBench {
+    Measured {
+        available: bool,
+        version: String,
+        threads: u32,
+        load_ms: f64,
+        forecast_ms: Latency,
+        /// Largest |tract − onnxruntime| over the outputs.
+        max_abs_diff_vs_tract: f32,
+    },
+    Unavailable {
+        available: bool,
+        reason: String,
+    },
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct OrtOut {
+    version: String,
+    threads: u32,
+    load_ms: f64,
+    forecast_ms: Latency,
+    output: Vec<f32>,
+}
+
+/// Synthetic full-mission rows when the model has no golden input: the
+/// shape of real rows (positions, a falling ratio, time, counts).
+fn synthetic_rows() -> Vec<f32> {
+    use usar_forecast::{N_FEATURES, WINDOW_STEPS, WINDOWS};
+    let mut v = vec![0f32; WINDOWS * N_FEATURES];
+    for w in 0..WINDOWS {
+        let row = &mut v[w * N_FEATURES..(w + 1) * N_FEATURES];
+        for (i, x) in row[..6].iter_mut().enumerate() {
+            *x = if i % 2 == 0 { -2150.0 } else { 25.0 } + (w % 7) as f32;
+        }
+        row[6] = 1.0 - w as f32 / WINDOWS as f32;
+        row[7] = ((w + 1) as u32 * WINDOW_STEPS) as f32 / 4.0;
+        for (i, x) in row[8..].iter_mut().enumerate() {
+            *x = (w * (i + 1) / 30) as f32;
+        }
+    }
+    v
+}
+
+fn golden_input(model: &std::path::Path) -> Option<Vec<f32>> {
+    let text = std::fs::read_to_string(model.with_extension("golden.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v["input"]
+        .as_array()?
+        .iter()
+        .map(|x| x.as_f64().map(|x| x as f32))
+        .collect()
+}
+
+/// onnxruntime through `forecast/bench/ort_bench.py`, if `python3` can
+/// import it (the `ort` crate would download its library, which fails
+/// offline).
+fn ort_bench(args: &BenchForecastArgs, input: &[f32], tract_out: &[f32]) -> OrtBench {
+    let unavailable = |reason: String| OrtBench::Unavailable {
+        available: false,
+        reason,
+    };
+    if args.no_ort {
+        return unavailable("skipped (--no-ort)".into());
+    }
+    let probe = Command::new("python3")
+        .args(["-c", "import onnxruntime"])
+        .output();
+    match probe {
+        Ok(o) if o.status.success() => {}
+        Ok(_) => return unavailable("python3 cannot import onnxruntime".into()),
+        Err(e) => return unavailable(format!("no python3: {e}")),
+    }
+    let script = PathBuf::from("forecast/bench/ort_bench.py");
+    if !script.is_file() {
+        return unavailable(format!(
+            "{} not found (run from the repository root)",
+            script.display()
+        ));
+    }
+    let run = || -> Result<OrtOut> {
+        let input_path =
+            std::env::temp_dir().join(format!("usar-ort-input-{}.json", std::process::id()));
+        std::fs::write(&input_path, serde_json::to_string(input)?)?;
+        let out = Command::new("python3")
+            .arg(&script)
+            .arg(&args.model)
+            .arg(&input_path)
+            .arg(args.iters.to_string())
+            .output();
+        let _ = std::fs::remove_file(&input_path);
+        let out = out.context("running python3")?;
+        anyhow::ensure!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+        Ok(serde_json::from_slice(&out.stdout)?)
+    };
+    match run() {
+        Ok(o) => OrtBench::Measured {
+            available: true,
+            max_abs_diff_vs_tract: o
+                .output
+                .iter()
+                .zip(tract_out)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max),
+            version: o.version,
+            threads: o.threads,
+            load_ms: o.load_ms,
+            forecast_ms: o.forecast_ms,
+        },
+        Err(e) => unavailable(format!("{e:#}")),
+    }
+}
+
+/// The measurements of `usar bench forecast`.
+pub fn forecast(args: &BenchForecastArgs) -> Result<ForecastBench> {
+    use usar_forecast::{Forecaster, WINDOWS};
+    let onnx =
+        std::fs::read(&args.model).with_context(|| format!("reading {}", args.model.display()))?;
+    let card_path = args.model.with_extension("json");
+    let card = std::fs::read_to_string(&card_path)
+        .with_context(|| format!("reading the model card {}", card_path.display()))?;
+    let mut loads = Vec::new();
+    let mut model = None;
+    for _ in 0..args.loads {
+        let start = Instant::now();
+        let f = Forecaster::from_bytes(&onnx, &card)
+            .with_context(|| format!("loading {}", args.model.display()))?;
+        loads.push(start.elapsed().as_secs_f64() * 1e3);
+        model = Some(f);
+    }
+    let model = model.expect("at least one load");
+    let (input, source) = match golden_input(&args.model) {
+        Some(v) if v.len() == WINDOWS * usar_forecast::N_FEATURES => (v, "golden"),
+        _ => (synthetic_rows(), "synthetic"),
+    };
+    let out = model.forecast_flat(&input)?;
+    let mut times = Vec::with_capacity(args.iters as usize);
+    for _ in 0..args.iters {
+        let start = Instant::now();
+        std::hint::black_box(model.forecast_flat(std::hint::black_box(&input))?);
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok(ForecastBench {
+        model: args.model.display().to_string(),
+        kind: model.card().kind,
+        onnx_bytes: onnx.len(),
+        rows: WINDOWS,
+        input: source,
+        load_ms: Latency::of(loads),
+        forecast_ms: Latency::of(times),
+        onnxruntime: ort_bench(args, &input, &out),
+    })
+}
+
+/// `usar bench forecast`: prints the figures.
+fn forecast_cli(args: &BenchForecastArgs) -> Result<()> {
+    let r = forecast(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    println!(
+        "{} ({} bytes): load + optimize {:.1} ms (median of {}); forecast over {} windows ({} input): median {:.3} ms, p95 {:.3} ms over {} runs (tract)",
+        r.model,
+        r.onnx_bytes,
+        r.load_ms.median,
+        r.load_ms.iters,
+        r.rows,
+        r.input,
+        r.forecast_ms.median,
+        r.forecast_ms.p95,
+        r.forecast_ms.iters
+    );
+    match &r.onnxruntime {
+        OrtBench::Measured {
+            version,
+            load_ms,
+            forecast_ms,
+            max_abs_diff_vs_tract,
+            ..
+        } => println!(
+            "onnxruntime {version} (1 thread): load {load_ms:.1} ms; forecast median {:.3} ms, p95 {:.3} ms; largest difference from tract {max_abs_diff_vs_tract:.2e}",
+            forecast_ms.median, forecast_ms.p95
+        ),
+        OrtBench::Unavailable { reason, .. } => println!("onnxruntime: unavailable ({reason})"),
+    }
     Ok(())
 }
