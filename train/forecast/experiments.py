@@ -8,6 +8,8 @@ the same budget), then the figures and a results table.
 design1: train on D_h or on D_f, validate on D_vh: transformer long and short
 (figures 5.6, 5.7) and the step-wise MLP for long (figure 5.10).
 design2: train on D_vh or on D_vh ∪ D_f, validate on D_vi (figures 5.8, 5.9).
+Each design ends with bootstrap intervals of every run's validation RMSE and
+of the paired differences its figures compare (`forecast.evaluate`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import plots
+from . import data as datasets
+from . import evaluate, plots
 
 HERE = Path(__file__).resolve().parent
 STANDIN = "stand-in: planning agents, no human data yet"
@@ -75,7 +78,7 @@ def markdown(rows: list[dict], note: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def design(name: str, runs: list[dict], figures: list, args) -> None:
+def design(name: str, runs: list[dict], figures: list, pairs: list[tuple[str, str]], args) -> None:
     data, root = Path(args.data), Path(args.runs)
     out = root / name
     out.mkdir(parents=True, exist_ok=True)
@@ -84,8 +87,22 @@ def design(name: str, runs: list[dict], figures: list, args) -> None:
             if not (data / f"{t}.npz").exists():
                 raise SystemExit(f"{name}: {data / (t + '.npz')} does not exist yet ({SETS[t]}); "
                                  "nothing was run")
-    started = time.time()
-    metrics = run_group(runs, data, out, args.budget, args.seed)
+    results = Path(args.results)
+    results.mkdir(parents=True, exist_ok=True)
+    # Every run of a design is validated on the same set, so differences are paired.
+    (val,) = {r["val"] for r in runs}
+    if not args.evaluate_only:
+        started = time.time()
+        metrics = run_group(runs, data, out, args.budget, args.seed)
+        report(name, runs, figures, metrics, out, results, args, time.time() - started)
+    ci = evaluate.evaluate(out, datasets.load(data / f"{val}.npz"), [r["id"] for r in runs], pairs)
+    (results / f"{name}-ci.json").write_text(json.dumps(ci, indent=1) + "\n")
+    (results / f"{name}-ci.md").write_text(evaluate.markdown(ci))
+    print(evaluate.markdown(ci))
+
+
+def report(name, runs, figures, metrics, out: Path, results: Path, args, wall_s: float) -> None:
+    """The figures and the results table of a design's runs."""
     by_id = {r["id"]: out / r["id"] for r in runs}
     fig_dir = Path(args.figures)
     for fname, title, ids in figures:
@@ -94,10 +111,8 @@ def design(name: str, runs: list[dict], figures: list, args) -> None:
     note = (f"{name}: {len(runs)} runs trained concurrently, one torch thread each, {args.budget:.0f} s "
             f"of training each, seed {args.seed}. Data sets: " + "; ".join(
                 f"{k} = {v}" for k, v in SETS.items() if any(k in r["train"] + [r["val"]] for r in runs)) + ".")
-    results = Path(args.results)
-    results.mkdir(parents=True, exist_ok=True)
     (results / f"{name}.json").write_text(json.dumps(
-        {"note": note, "wall_s": round(time.time() - started, 1), "rows": rows}, indent=1) + "\n")
+        {"note": note, "wall_s": round(wall_s, 1), "rows": rows}, indent=1) + "\n")
     (results / f"{name}.md").write_text(markdown(rows, note))
     print(markdown(rows, note))
 
@@ -118,7 +133,9 @@ def design1(args) -> None:
          [("transformer D_h", "long-transformer-dh"), ("MLP D_h", "long-mlp-dh"),
           ("transformer D_f", "long-transformer-df"), ("MLP D_f", "long-mlp-df")]),
     ]
-    design("design1", runs, figures, args)
+    pairs = [("long-transformer-dh", "long-transformer-df"), ("short-transformer-dh", "short-transformer-df"),
+             ("long-transformer-dh", "long-mlp-dh"), ("long-transformer-df", "long-mlp-df")]
+    design("design1", runs, figures, pairs, args)
 
 
 def design2(args) -> None:
@@ -133,7 +150,8 @@ def design2(args) -> None:
         ("fig5.9-short-dvh-vs-dvh-df.png", "Short-term, transformer: D_vh | D_vh+D_f -> D_vi",
          [("D_vh", "short-transformer-dvh"), ("D_vh+D_f", "short-transformer-dvh-df")]),
     ]
-    design("design2", runs, figures, args)
+    pairs = [("long-transformer-dvh", "long-transformer-dvh-df"), ("short-transformer-dvh", "short-transformer-dvh-df")]
+    design("design2", runs, figures, pairs, args)
 
 
 def main() -> None:
@@ -145,6 +163,8 @@ def main() -> None:
     p.add_argument("--results", default="forecast/results")
     p.add_argument("--budget", type=float, default=480.0, help="seconds of training per run")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--evaluate-only", action="store_true",
+                   help="only the confidence intervals of runs already trained")
     a = p.parse_args()
     {"design1": design1, "design2": design2}[a.design](a)
 

@@ -37,8 +37,11 @@ def cut(x: np.ndarray, windows: int) -> np.ndarray:
 
 
 def close(a: np.ndarray, b: np.ndarray) -> float:
-    """Worst error, absolute or relative to |b|, whichever is larger (the contract's rule)."""
-    return float((np.abs(a - b) / np.maximum(1.0, np.abs(b))).max())
+    """Worst error relative to the output's scale, max |b| (at least 1 point): the contract's rule.
+
+    The output is z * y_std + y_mean with both in the hundreds of points, so
+    float32 rounding is relative to that scale, not to a value near zero."""
+    return float(np.abs(a - b).max() / max(1.0, float(np.abs(b).max())))
 
 
 def export(run: Path, name: str, out: Path, val_path: Path, data_note: str) -> dict:
