@@ -57,15 +57,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let start = Instant::now();
     let got = f.forecast_flat(&input)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    let worst = got
-        .iter()
-        .zip(&want)
-        .map(|(g, w)| (g - w).abs() / w.abs().max(1.0))
-        .fold(0f32, f32::max);
+    let worst = usar_forecast::golden_error(&got, &want);
     println!(
         "{golden_path}: {} rows of {N_FEATURES} in {ms:.2} ms, largest error {worst:.2e} ({})",
         got.len(),
-        if worst <= 1e-4 { "ok" } else { "FAIL" }
+        if worst <= usar_forecast::GOLDEN_TOLERANCE {
+            "ok"
+        } else {
+            "FAIL"
+        }
     );
     Ok(())
 }

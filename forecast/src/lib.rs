@@ -31,6 +31,25 @@ pub use usar_core::features::{FEATURES_VERSION, N_FEATURES, WINDOW_STEPS, WINDOW
 /// z for a two-sided 95% band.
 pub const Z95: f32 = 1.96;
 
+/// How close a runtime's output must be to a model's golden output, as
+/// [`golden_error`] measures it.
+pub const GOLDEN_TOLERANCE: f32 = 1e-4;
+
+/// The largest difference between `got` and `want`, relative to the
+/// output's scale: the largest |want| (at least 1 point). A model's output
+/// is z · σ + μ with σ and μ in the hundreds of points, so float32 rounding
+/// scales with them, not with a value that happens to be near zero. The
+/// export (`train/forecast/export.py`) uses the same rule against
+/// onnxruntime, at 1e-5.
+pub fn golden_error(got: &[f32], want: &[f32]) -> f32 {
+    let scale = want.iter().fold(1f32, |m, w| m.max(w.abs()));
+    got.iter()
+        .zip(want)
+        .map(|(g, w)| (g - w).abs())
+        .fold(0f32, f32::max)
+        / scale
+}
+
 /// Why a model could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
 pub enum ForecastError {
@@ -66,6 +85,9 @@ pub enum ForecastError {
     /// Running the model failed, or it returned something unexpected.
     #[error("running the model: {0}")]
     Run(String),
+    /// A model or card file could not be read.
+    #[error("{path}: {error}")]
+    Read { path: String, error: String },
 }
 
 fn model_err(e: impl fmt::Display) -> ForecastError {
@@ -122,6 +144,20 @@ impl Forecaster {
             card,
             card_json: card_json.to_string(),
         })
+    }
+
+    /// Reads `NAME.onnx` and its card `NAME.json` beside it (native front
+    /// ends; the page fetches both and calls [`Forecaster::from_bytes`]).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn from_path(onnx: &std::path::Path) -> Result<Forecaster, ForecastError> {
+        let read_err = |path: &std::path::Path, e: std::io::Error| ForecastError::Read {
+            path: path.display().to_string(),
+            error: e.to_string(),
+        };
+        let card_path = onnx.with_extension("json");
+        let bytes = std::fs::read(onnx).map_err(|e| read_err(onnx, e))?;
+        let card = std::fs::read_to_string(&card_path).map_err(|e| read_err(&card_path, e))?;
+        Forecaster::from_bytes(&bytes, &card)
     }
 
     /// The model's forecast after each of `rows` (the window-end rows so

@@ -1,10 +1,12 @@
-//! tract against PyTorch: every model's golden output reproduced to 1e-4
+//! tract against PyTorch: every model's golden output reproduced to 1e-4 of its scale
 //! (the fixture of `tests/fixtures/`, made by `make_fixture.py`, and every
 //! shipped model of `static/models/`), natively and in headless Chromium;
 //! and the errors a malformed model, card or input gives.
 
 use serde::Deserialize;
-use usar_forecast::{ForecastError, Forecaster, N_FEATURES, WINDOWS};
+use usar_forecast::{
+    ForecastError, Forecaster, GOLDEN_TOLERANCE, N_FEATURES, WINDOWS, golden_error,
+};
 
 #[cfg(target_arch = "wasm32")]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
@@ -34,17 +36,14 @@ fn rows(flat: &[f32]) -> Vec<[f32; N_FEATURES]> {
         .collect()
 }
 
-/// Asserts `got` is `want` to 1e-4, absolute or relative to |want|,
-/// whichever is larger.
+/// Asserts `got` is `want` to [`GOLDEN_TOLERANCE`] of the output's scale.
 fn assert_close(name: &str, got: &[f32], want: &[f32]) {
     assert_eq!(got.len(), want.len(), "{name}: lengths");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let tol = 1e-4 * w.abs().max(1.0);
-        assert!(
-            (g - w).abs() <= tol,
-            "{name}: window {i}: tract {g}, PyTorch {w}"
-        );
-    }
+    let error = golden_error(got, want);
+    assert!(
+        error <= GOLDEN_TOLERANCE,
+        "{name}: tract differs from PyTorch by {error:.2e} of the output's scale\n tract {got:?}\n torch {want:?}"
+    );
 }
 
 /// The golden input whole, and its non-zero prefix alone (the model pads
