@@ -139,6 +139,101 @@ fn a_missing_file_fails_naming_the_path() {
     assert!(stderr.contains(&path.display().to_string()), "{stderr}");
 }
 
+/// The committed fixture model of `usar-forecast` (untrained, but a real
+/// ONNX graph of the shipped models' contract), so these tests do not hang
+/// on training.
+const FIXTURE_MODEL: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/forecast/tests/fixtures/fixture.onnx"
+);
+
+fn usar_replay_forecast(log: &std::path::Path, model: &str, json: bool) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_usar"));
+    cmd.arg("replay")
+        .arg("--forecast")
+        .arg("--model")
+        .arg(model);
+    if json {
+        cmd.arg("--json");
+    }
+    cmd.arg(log).output().unwrap()
+}
+
+#[test]
+fn replay_forecast_prints_the_model_after_every_window() {
+    use usar_core::features::{WINDOW_STEPS, from_log};
+    let (log, sim) = episode(5);
+    let f = write(&to_log(&log));
+    let out = usar_replay_forecast(f.path(), FIXTURE_MODEL, true);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let curve: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(curve["final_score"], sim.score());
+    let points = curve["points"].as_array().unwrap();
+    // 240 mission steps: six 10 s windows.
+    assert_eq!(points.len(), 240 / WINDOW_STEPS as usize);
+
+    // Each point is the model run on the rows the session had by then.
+    let model = usar_forecast::Forecaster::from_path(std::path::Path::new(FIXTURE_MODEL)).unwrap();
+    let windows = from_log(&log).unwrap().windows();
+    for (w, p) in points.iter().enumerate() {
+        let expected = *model.forecast(&windows[..=w]).unwrap().last().unwrap();
+        let got = p["forecast"].as_f64().unwrap() as f32;
+        assert!(
+            (got - expected).abs() < 1e-4,
+            "window {w}: {got} vs {expected}"
+        );
+        let (low, high) = (p["low"].as_f64().unwrap(), p["high"].as_f64().unwrap());
+        assert!((high - low - 2.0 * f64::from(model.band(w))).abs() < 1e-3);
+        assert_eq!(p["time_s"], 10.0 * (w + 1) as f64);
+        assert_eq!(
+            p["actual"],
+            sim.score(),
+            "a long model forecasts the final score"
+        );
+    }
+    let rmse = (points
+        .iter()
+        .map(|p| (p["forecast"].as_f64().unwrap() - f64::from(sim.score())).powi(2))
+        .sum::<f64>()
+        / points.len() as f64)
+        .sqrt();
+    assert!((curve["rmse"].as_f64().unwrap() - rmse).abs() < 1e-2);
+
+    // Without --json: the replay summary, then the table and its summary line.
+    let out = usar_replay_forecast(f.path(), FIXTURE_MODEL, false);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with(r#"{"steps":"#), "{text}");
+    assert!(text.contains("forecast of the final score"), "{text}");
+    assert!(text.contains("RMSE"), "{text}");
+}
+
+#[test]
+fn replay_forecast_with_a_missing_or_broken_model_fails_cleanly() {
+    let (log, _) = episode(6);
+    let f = write(&to_log(&log));
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("none.onnx");
+    let out = usar_replay_forecast(f.path(), missing.to_str().unwrap(), true);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("none.onnx"), "{stderr}");
+
+    let broken = dir.path().join("broken.onnx");
+    std::fs::write(&broken, b"not a model").unwrap();
+    std::fs::copy(
+        std::path::Path::new(FIXTURE_MODEL).with_extension("json"),
+        broken.with_extension("json"),
+    )
+    .unwrap();
+    let out = usar_replay_forecast(f.path(), broken.to_str().unwrap(), true);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("model"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
 /// `docs/session-log.schema.json` and the examples of `docs/session-log.md`
 /// follow the code. (No JSON Schema validator runs here: the `jsonschema`
 /// crate brings about a hundred crates into the build. Validating recorded

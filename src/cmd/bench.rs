@@ -399,6 +399,9 @@ pub struct BenchForecastArgs {
     /// Skip onnxruntime even when Python has it.
     #[arg(long)]
     pub no_ort: bool,
+    /// The Python that runs onnxruntime (a venv's, say).
+    #[arg(long, default_value = "python3")]
+    pub python: PathBuf,
     /// Exactly one JSON line.
     #[arg(long)]
     pub json: bool,
@@ -498,7 +501,7 @@ fn golden_input(model: &std::path::Path) -> Option<Vec<f32>> {
         .collect()
 }
 
-/// onnxruntime through `forecast/bench/ort_bench.py`, if `python3` can
+/// onnxruntime through `forecast/bench/ort_bench.py`, if `--python` can
 /// import it (the `ort` crate would download its library, which fails
 /// offline).
 fn ort_bench(args: &BenchForecastArgs, input: &[f32], tract_out: &[f32]) -> OrtBench {
@@ -509,13 +512,14 @@ fn ort_bench(args: &BenchForecastArgs, input: &[f32], tract_out: &[f32]) -> OrtB
     if args.no_ort {
         return unavailable("skipped (--no-ort)".into());
     }
-    let probe = Command::new("python3")
+    let python = args.python.display();
+    let probe = Command::new(&args.python)
         .args(["-c", "import onnxruntime"])
         .output();
     match probe {
         Ok(o) if o.status.success() => {}
-        Ok(_) => return unavailable("python3 cannot import onnxruntime".into()),
-        Err(e) => return unavailable(format!("no python3: {e}")),
+        Ok(_) => return unavailable(format!("{python} cannot import onnxruntime")),
+        Err(e) => return unavailable(format!("no {python}: {e}")),
     }
     let script = PathBuf::from("forecast/bench/ort_bench.py");
     if !script.is_file() {
@@ -528,14 +532,14 @@ fn ort_bench(args: &BenchForecastArgs, input: &[f32], tract_out: &[f32]) -> OrtB
         let input_path =
             std::env::temp_dir().join(format!("usar-ort-input-{}.json", std::process::id()));
         std::fs::write(&input_path, serde_json::to_string(input)?)?;
-        let out = Command::new("python3")
+        let out = Command::new(&args.python)
             .arg(&script)
             .arg(&args.model)
             .arg(&input_path)
             .arg(args.iters.to_string())
             .output();
         let _ = std::fs::remove_file(&input_path);
-        let out = out.context("running python3")?;
+        let out = out.with_context(|| format!("running {python}"))?;
         anyhow::ensure!(
             out.status.success(),
             "{}",
