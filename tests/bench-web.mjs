@@ -21,8 +21,19 @@
 //   CPU (SwiftShader), so the frame rate is low (a few to 15 frames/s) while
 //   the page's own CPU time per frame is small; the table prints both.
 //
+// - forecast: what the page fetches after its first frame for the projected
+//   score (runtime_gz_bytes: static/forecast/, the tract module and its
+//   glue; models_gz_bytes: static/models/), total_gz_bytes (first load plus
+//   the runtime, the 6 MB budget; models have their own 4 MB), and ms, the
+//   page's own `#perf[data-forecast-ms]` over N forecasts (default 20) of a
+//   solo mission at speed 40. The model reads all 90 windows every time
+//   (zeros after the current one), so each costs what a forecast over a full
+//   15-minute history does.
+//
 // With --json it prints exactly one JSON line
-//   {"bundle_gz_bytes": N, "first_frame_ms": X, "frame_ms": {"solo": X, "watch": X, "graph": X}}
+//   {"bundle_gz_bytes": N, "first_frame_ms": X, "frame_ms": {"solo": X, "watch": X, "graph": X},
+//    "forecast": {"runtime_gz_bytes": N, "models_gz_bytes": N, "total_gz_bytes": N,
+//                 "ms": {"median": X, "p95": X, "n": N}}}
 // and otherwise a table with the budgets. Progress goes to stderr;
 // BENCH_WEB_DEBUG=1 also logs the raw #perf samples there.
 import { spawn } from 'node:child_process';
@@ -42,21 +53,28 @@ const MODES = {
   graph: 'index.html?mode=graph&region=right&seed=1',
 };
 /** The budgets (README, "Performance"). */
-const LIMITS = { bundle_gz_bytes: 3_000_000, first_frame_ms: 2000, frame_ms: 4 };
+const LIMITS = {
+  bundle_gz_bytes: 3_000_000, first_frame_ms: 2000, frame_ms: 4,
+  total_gz_bytes: 6_000_000, models_gz_bytes: 4_000_000, forecast_ms: 10,
+};
+/** The page whose forecasts are timed: windows every 0.25 s. */
+const FORECAST_PAGE = `${'index.html?mode=solo&mission=saturn-a&role=medic&seed=1'}&speed=40`;
 const WARM_UP_FRAMES = 30;
 
 function parseArgs(argv) {
-  const o = { json: false, seconds: 5, windows: 3, bin: process.env.USAR_BIN };
+  const o = { json: false, seconds: 5, windows: 3, forecasts: 20, bin: process.env.USAR_BIN };
   for (let i = 0; i < argv.length; i++) {
     const a = argv[i];
     if (a === '--json') o.json = true;
     else if (a === '--seconds') o.seconds = Number(argv[++i]);
     else if (a === '--windows') o.windows = Number(argv[++i]);
+    else if (a === '--forecasts') o.forecasts = Number(argv[++i]);
     else if (a === '--bin') o.bin = argv[++i];
-    else throw new Error(`unknown argument ${a} (expected --json, --seconds S, --windows N, --bin PATH)`);
+    else throw new Error(`unknown argument ${a} (expected --json, --seconds S, --windows N, --forecasts N, --bin PATH)`);
   }
   if (!(o.seconds > 0)) throw new Error('--seconds must be a positive number');
   if (!(Number.isInteger(o.windows) && o.windows >= 1)) throw new Error('--windows must be a whole number >= 1');
+  if (!(Number.isInteger(o.forecasts) && o.forecasts >= 1)) throw new Error('--forecasts must be a whole number >= 1');
   if (!o.bin) throw new Error('--bin PATH (or USAR_BIN) must name the usar binary');
   return o;
 }
@@ -107,11 +125,11 @@ async function firstLoad(browser, base) {
   const url = base + MODES.solo;
   await page.goto(url);
   const firstFrameMs = await waitFirstFrame(page, url);
-  const files = (await Promise.all(bodies)).map(([path, body]) => ({
-    path: path === '/' ? '/index.html' : path,
-    bytes: body.length,
-    gz_bytes: gzipSync(body, { level: 9 }).length,
-  }));
+  // Only what was requested before the first frame ended: the forecaster
+  // starts loading right after it.
+  const early = new Set(await page.evaluate((t) => performance.getEntriesByType('resource')
+    .filter((e) => e.startTime <= t).map((e) => new URL(e.name).pathname), firstFrameMs));
+  const files = (await gzipped(bodies)).filter((f) => f.path === '/index.html' || early.has(f.path));
   const backend = (await page.locator('#backend').textContent())?.trim();
   await page.close();
   for (const want of ['/index.html', '/static/style.css', '.js', '.wasm']) {
@@ -120,6 +138,60 @@ async function firstLoad(browser, base) {
     }
   }
   return { files, firstFrameMs, backend };
+}
+
+/** [path, body] promises as {path, bytes, gz_bytes}. */
+async function gzipped(bodies) {
+  return (await Promise.all(bodies)).map(([path, body]) => ({
+    path: path === '/' ? '/index.html' : path,
+    bytes: body.length,
+    gz_bytes: gzipSync(body, { level: 9 }).length,
+  }));
+}
+
+/** The forecaster: what the page fetches for it, and its own time per forecast (see the header). */
+async function forecastLoad(browser, base, forecasts) {
+  const page = await browser.newPage();
+  const bodies = [];
+  page.on('response', (r) => {
+    if (r.url().startsWith(base) && r.ok()) bodies.push(r.body().then((b) => [new URL(r.url()).pathname, b]));
+  });
+  // One sample per forecast: #perf's figure is set just before #forecast's window.
+  await page.addInitScript(() => {
+    window.__forecastMs = [];
+    document.addEventListener('DOMContentLoaded', () => {
+      const f = document.querySelector('#forecast');
+      if (!f) return;
+      new MutationObserver((records) => {
+        for (const _ of records) window.__forecastMs.push(Number(document.querySelector('#perf').dataset.forecastMs));
+      }).observe(f, { attributes: true, attributeFilter: ['data-window'] });
+    });
+  });
+  const url = base + FORECAST_PAGE;
+  await page.goto(url);
+  await waitFirstFrame(page, url);
+  try {
+    await page.waitForFunction((n) => window.__forecastMs.length >= n ||
+      document.querySelector('#forecast')?.dataset.state === 'failed', forecasts, { timeout: 120000 });
+  } catch (e) {
+    throw new Error(`${url}: fewer than ${forecasts} forecasts within 120 s (${e.message})`);
+  }
+  const state = await page.evaluate(() => [document.querySelector('#forecast').dataset.state,
+    document.querySelector('#forecast').dataset.error]);
+  if (state[0] !== 'ready') throw new Error(`${url}: the forecaster is ${state[0]}: ${state[1]}`);
+  await checkStatus(page, url);
+  const ms = (await page.evaluate(() => window.__forecastMs)).slice(0, forecasts).sort((a, b) => a - b);
+  const files = await gzipped(bodies);
+  await page.close();
+  const sum = (dir) => files.filter((f) => f.path.startsWith(dir)).reduce((t, f) => t + f.gz_bytes, 0);
+  const runtime = sum('/static/forecast/');
+  const models = sum('/static/models/');
+  if (!runtime || !models) throw new Error(`${url}: the page fetched no forecaster (${files.map((f) => f.path).join(', ')})`);
+  return {
+    runtime_gz_bytes: runtime,
+    models_gz_bytes: models,
+    ms: { median: round3(ms[ms.length >> 1]), p95: round3(ms[Math.min(ms.length - 1, Math.floor(ms.length * 0.95))]), n: ms.length },
+  };
 }
 
 /** Median CPU time per frame of one page mode (see the header). */
@@ -199,10 +271,14 @@ async function main() {
       log(`frame time, ${mode} mode, at least ${opts.seconds} s`);
       frames[mode] = await frameTime(browser, base, mode, opts);
     }
+    log(`forecaster: ${opts.forecasts} forecasts at ${FORECAST_PAGE}`);
+    const forecast = await forecastLoad(browser, base, opts.forecasts);
+    const bundle = first.files.reduce((s, f) => s + f.gz_bytes, 0);
     const result = {
-      bundle_gz_bytes: first.files.reduce((s, f) => s + f.gz_bytes, 0),
+      bundle_gz_bytes: bundle,
       first_frame_ms: first.firstFrameMs,
       frame_ms: Object.fromEntries(Object.entries(frames).map(([m, f]) => [m, round3(f.median)])),
+      forecast: { ...forecast, total_gz_bytes: bundle + forecast.runtime_gz_bytes },
     };
     if (opts.json) {
       console.log(JSON.stringify(result));
@@ -218,6 +294,10 @@ async function main() {
       console.log(`| first load, gzipped (${files}) | ${kb(result.bundle_gz_bytes)} | ${kb(LIMITS.bundle_gz_bytes)} |`);
       console.log(`| first drawn frame after navigation start (cold load) | ${result.first_frame_ms} ms | ${LIMITS.first_frame_ms} ms |`);
       console.log(`| CPU per frame at 1×, median (solo / watch / graph) | ${ms} ms | ${LIMITS.frame_ms} ms |`);
+      const f = result.forecast;
+      console.log(`| first load + forecasting runtime (${kb(f.runtime_gz_bytes)}), gzipped | ${kb(f.total_gz_bytes)} | ${kb(LIMITS.total_gz_bytes)} |`);
+      console.log(`| forecasting models, gzipped | ${kb(f.models_gz_bytes)} | ${kb(LIMITS.models_gz_bytes)} |`);
+      console.log(`| one forecast in the page (wasm), median / p95 of ${f.ms.n} | ${f.ms.median} / ${f.ms.p95} ms | ${LIMITS.forecast_ms} ms |`);
       console.log('');
       console.log(`Medians over ${windows}.`);
     }

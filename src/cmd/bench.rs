@@ -333,7 +333,8 @@ fn graph_cli(args: &BenchGraphArgs) -> Result<()> {
 /// `usar bench web` arguments (those of `scripts/bench-web.sh`).
 #[derive(Args, Debug)]
 pub struct BenchWebArgs {
-    /// Exactly one JSON line: {"bundle_gz_bytes", "first_frame_ms", "frame_ms": {"solo", "watch", "graph"}}.
+    /// Exactly one JSON line: {"bundle_gz_bytes", "first_frame_ms", "frame_ms": {"solo", "watch",
+    /// "graph"}, "forecast": {"runtime_gz_bytes", "models_gz_bytes", "total_gz_bytes", "ms"}}.
     #[arg(long)]
     pub json: bool,
     /// Measure each page mode for at least this many seconds.
@@ -343,6 +344,9 @@ pub struct BenchWebArgs {
     /// taken over the windows' mean CPU time per frame).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub windows: u32,
+    /// Time this many of the page's forecasts (solo mission at speed 40).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..))]
+    pub forecasts: u32,
     /// Use the page already built in static/pkg (skip scripts/build-web.sh).
     #[arg(long)]
     pub no_build: bool,
@@ -376,6 +380,7 @@ fn web(args: &BenchWebArgs) -> Result<()> {
     }
     cmd.args(["--seconds", &args.seconds.to_string()]);
     cmd.args(["--windows", &args.windows.to_string()]);
+    cmd.args(["--forecasts", &args.forecasts.to_string()]);
     let status = cmd
         .status()
         .with_context(|| format!("running {}", script.display()))?;

@@ -19,13 +19,18 @@ function run(bin, args) {
 }
 
 test('usar bench web --json prints one JSON line with the budgets', { timeout: 240000 }, async () => {
-  const r = await run(ctx.bin, ['bench', 'web', '--json', '--no-build', '--seconds', '0.1', '--windows', '1']);
+  const r = await run(ctx.bin, ['bench', 'web', '--json', '--no-build', '--seconds', '0.1', '--windows', '1', '--forecasts', '2']);
   assert.equal(r.status, 0, `usar bench web failed:\n${r.stderr}`);
   const lines = r.stdout.split('\n').filter((l) => l !== '');
   assert.equal(lines.length, 1, `expected one line on stdout, got:\n${r.stdout}`);
   const j = JSON.parse(lines[0]);
   console.log('bench web (smoke, 1 window per mode):', lines[0]);
-  assert.deepEqual(Object.keys(j), ['bundle_gz_bytes', 'first_frame_ms', 'frame_ms']);
+  assert.deepEqual(Object.keys(j), ['bundle_gz_bytes', 'first_frame_ms', 'frame_ms', 'forecast']);
+  assert.deepEqual(Object.keys(j.forecast), ['runtime_gz_bytes', 'models_gz_bytes', 'ms', 'total_gz_bytes']);
+  assert.equal(j.forecast.total_gz_bytes, j.bundle_gz_bytes + j.forecast.runtime_gz_bytes);
+  assert.ok(j.forecast.runtime_gz_bytes > 100_000 && j.forecast.models_gz_bytes > 100_000, JSON.stringify(j.forecast));
+  assert.equal(j.forecast.ms.n, 2);
+  assert.ok(j.forecast.ms.median > 0, `forecast ms ${j.forecast.ms.median}`);
   assert.deepEqual(Object.keys(j.frame_ms), ['solo', 'watch', 'graph']);
   assert.ok(Number.isInteger(j.bundle_gz_bytes) && j.bundle_gz_bytes > 100_000, `bundle_gz_bytes ${j.bundle_gz_bytes}`);
   for (const [k, v] of [['first_frame_ms', j.first_frame_ms], ...Object.entries(j.frame_ms)]) {
