@@ -8,6 +8,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 wasm-pack build web --profile wasm-release --target web --out-dir ../static/pkg --no-typescript
 rm -f static/pkg/.gitignore static/pkg/package.json static/pkg/README.md
-wasm-pack build forecast --profile wasm-release --target web --out-dir ../static/forecast --no-typescript
+# tract's wasm kernels need SIMD (every current browser has it): without it one forecast
+# takes about 12 ms in headless Chromium, with it about 4 (README, "Performance").
+# scripts/test.sh runs the golden tests with the same flag.
+RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" \
+  wasm-pack build forecast --profile wasm-release --target web --out-dir ../static/forecast --no-typescript
 rm -f static/forecast/.gitignore static/forecast/package.json static/forecast/README.md
 ls -l static/pkg static/forecast

@@ -20,7 +20,8 @@ wasm-pack test --headless --chrome crate
 step "wasm-pack test --headless --chrome web"
 wasm-pack test --headless --chrome web
 step "wasm-pack test --headless --chrome forecast (tract against the golden vectors)"
-wasm-pack test --headless --chrome forecast
+# With SIMD, as scripts/build-web.sh builds the module the page loads.
+RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+simd128" wasm-pack test --headless --chrome forecast
 step "browser end-to-end tests (Playwright, Debian's Chromium)"
 bash scripts/build-web.sh
 cargo build -p usar
