@@ -288,8 +288,10 @@ async fn bad_clients_are_refused_and_the_mission_goes_on() {
     eng.send(&future).await.unwrap();
     assert_eq!(eng.until(error_code).await.unwrap(), ErrorCode::BadMessage);
 
-    // Flooding: the transporter sends far faster than a person can.
-    for _ in 0..300 {
+    // Flooding: the transporter sends far faster than a person can. Enough
+    // messages that even a slow, loaded test machine outruns the bucket's
+    // refill (sending stops at the first failure, when the server closes).
+    for _ in 0..2000 {
         if tr
             .send(&ClientMsg::Ping {
                 nonce: 1,
