@@ -273,16 +273,10 @@ impl MissionFeatures {
 /// The features of a session log, re-simulated line by line (the log is
 /// checked as [`replay`](crate::log::replay()) checks it).
 pub fn from_log(messages: &[Message]) -> Result<MissionFeatures, ReplayError> {
-    let Some(first) = messages.first() else {
-        return Err(ReplayError::Malformed {
-            line: 1,
-            message: "the log is empty".to_string(),
-        });
-    };
-    let mut replayer = Replayer::new(first)?;
+    let (mut replayer, rest) = Replayer::from_log(messages)?;
     let mut tracker = FeatureTracker::new(replayer.sim());
     let mut out = MissionFeatures::default();
-    for m in &messages[1..] {
+    for m in rest {
         let before = replayer.step();
         replayer.push(m)?;
         if replayer.step() != before {

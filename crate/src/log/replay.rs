@@ -112,14 +112,8 @@ fn state_difference(sim: &GridSim, rec: &StateData, exp: &StateData) -> Option<S
 /// score, evacuations and state hash must equal the final state. Chat and
 /// intervention messages are carried through untouched.
 pub fn replay(messages: &[Message]) -> Result<ReplayReport, ReplayError> {
-    let Some(first) = messages.first() else {
-        return Err(ReplayError::Malformed {
-            line: 1,
-            message: "the log is empty".to_string(),
-        });
-    };
-    let mut r = Replayer::new(first)?;
-    for m in &messages[1..] {
+    let (mut r, rest) = Replayer::from_log(messages)?;
+    for m in rest {
         r.push(m)?;
     }
     r.finish()
@@ -145,6 +139,18 @@ pub struct Replayer {
 }
 
 impl Replayer {
+    /// A replayer from a whole log's first line (the trial start), and the
+    /// lines to push after it; an empty log is malformed.
+    pub fn from_log(messages: &[Message]) -> Result<(Replayer, &[Message]), ReplayError> {
+        let Some((first, rest)) = messages.split_first() else {
+            return Err(ReplayError::Malformed {
+                line: 1,
+                message: "the log is empty".to_string(),
+            });
+        };
+        Ok((Replayer::new(first)?, rest))
+    }
+
     /// Starts from the trial-start line (line 1 of a log).
     pub fn new(first: &Message) -> Result<Replayer, ReplayError> {
         let malformed = |line: usize, message: String| ReplayError::Malformed { line, message };
