@@ -189,6 +189,7 @@ impl FeatureTracker {
 pub struct FeatureWindows {
     tracker: FeatureTracker,
     windows: Vec<FeatureRow>,
+    latest: Option<FeatureRow>,
 }
 
 impl FeatureWindows {
@@ -197,16 +198,24 @@ impl FeatureWindows {
         FeatureWindows {
             tracker: FeatureTracker::new(sim),
             windows: Vec::new(),
+            latest: None,
         }
     }
 
     /// Reads the step `sim` has just taken.
     pub fn observe(&mut self, sim: &GridSim) {
-        if let Some(row) = self.tracker.observe(sim)
-            && mission_step(sim).is_some_and(|k| k % WINDOW_STEPS == 0)
-        {
+        let Some(row) = self.tracker.observe(sim) else {
+            return;
+        };
+        if mission_step(sim).is_some_and(|k| k % WINDOW_STEPS == 0) {
             self.windows.push(row);
         }
+        self.latest = Some(row);
+    }
+
+    /// The row of the last mission step read (`None` during planning).
+    pub fn latest(&self) -> Option<&FeatureRow> {
+        self.latest.as_ref()
     }
 
     /// The window-end rows so far.

@@ -5,6 +5,7 @@
 //! in the training tools, and gives bit-identical results on each. See
 //! `ARCHITECTURE.md` at the repository root for the invariants this crate keeps.
 
+pub mod advisor;
 pub mod agents;
 pub mod catalog;
 pub mod features;

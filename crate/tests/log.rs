@@ -56,7 +56,10 @@ fn record(config: GridConfig, seed: u64, max_steps: u32) -> (Vec<Message>, GridS
                 advisor: "ASI_test".to_string(),
                 content: "Medic, the engineer needs you.".to_string(),
                 receivers: vec!["P000101".to_string()],
+                kind: "critical_waiting".to_string(),
+                duration_ms: 10_000,
                 explanation: "test".to_string(),
+                withheld: None,
             };
             log.push(rec.intervention(iv, t).unwrap());
         }
@@ -563,10 +566,26 @@ fn scripted_logs() -> Vec<Vec<Message>> {
         advisor: "ASI_USAR_advisor".to_string(),
         content: "Engineer, the medic is trapped near A4.".to_string(),
         receivers: vec!["engineer-1".to_string()],
+        kind: "trapped".to_string(),
+        duration_ms: 10_000,
         explanation: "rubble collapse next to a teammate".to_string(),
+        withheld: None,
     };
     let iv = s.rec.intervention(iv, t + 10).unwrap();
     s.log.push(iv);
+    let held = Intervention {
+        id: "iv-8".to_string(),
+        advisor: "ASI_USAR_advisor".to_string(),
+        content: "Transporter, two stabilized victims wait in A2.".to_string(),
+        receivers: vec!["transporter-2".to_string()],
+        kind: "left_behind".to_string(),
+        duration_ms: 10_000,
+        explanation: "stabilized victims left for 60 s".to_string(),
+        withheld: Some("rate limit: the receiver was advised 5 s ago".to_string()),
+    };
+    let held = s.rec.intervention(held, t + 11).unwrap();
+    assert_eq!(held.msg.sub_type, "Intervention:Withheld");
+    s.log.push(held);
     let main = s.finish(); // MissionState ended
 
     // Planning ends; Saturn C rubble falls; Saturn D blackout.
@@ -590,6 +609,7 @@ fn every_event_kind_is_recorded_and_reads_back() {
         "state",
         "Chat:Message",
         "Intervention:Chat",
+        "Intervention:Withheld",
         "stop",
     ];
     for sub in topics.into_iter().chain(EventDetail::SUB_TYPES) {

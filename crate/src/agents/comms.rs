@@ -274,6 +274,20 @@ impl Board {
         out.post(to, kind);
     }
 
+    /// Posts a message without a chat line (an advisor relaying a request
+    /// for a teammate; see [`crate::trial::Directive`]).
+    pub fn relay(&mut self, from: u8, to: Option<u8>, step: u32, kind: MsgKind) {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.pending.push(Message {
+            id,
+            step,
+            from,
+            to,
+            kind,
+        });
+    }
+
     /// Starts a step: delivers what was posted and updates the queue.
     pub fn deliver(&mut self, step: u32) {
         self.chat.clear();

@@ -122,6 +122,16 @@ impl Team {
         );
     }
 
+    /// A message an advisor relays for seat `from` (see
+    /// [`crate::trial::Directive`]): the agents hear it next step, as if
+    /// `from` had posted it, but it adds no chat line (the intervention is
+    /// what people read).
+    pub fn relay(&mut self, sim: &GridSim, from: usize, to: Option<usize>, kind: MsgKind) {
+        self.begin(sim);
+        self.board
+            .relay(from as u8, to.map(|t| t as u8), sim.step_count(), kind);
+    }
+
     /// A quick chat from seat `from` (a person): posts the structured
     /// messages it stands for, placed from what that person knows (its own
     /// pose, observation and markers), and returns its canonical text as

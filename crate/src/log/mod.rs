@@ -39,11 +39,11 @@ pub use reader::{LogError, parse_log};
 pub use recorder::{RecordError, Recorder};
 pub use replay::{ReplayError, ReplayReport, Replayer, replay};
 pub use schema::{
-    ActionRefused, ChatData, Data, EventData, EventDetail, FORMAT, Header, Intervention,
-    InterventionData, LateInput, MS_PER_STEP, MarkerPlaced, MarkerRemoved, Message, MissionState,
-    Msg, Perturbation, Player, PlayerKind, PlayerSpec, PlayerState, RubbleCollapse,
-    RubbleDestroyed, SeatData, SeatReason, Signal, StateData, StopReason, Topic, Triage,
-    TrialStart, TrialStop, VERSION, VictimCounts, VictimEvacuated, VictimHandedOver, VictimMoved,
-    civil_from_days, days_from_civil, elapsed_milliseconds, format_timestamp, hash_hex,
-    mission_timer, parse_timestamp, to_log,
+    ActionRefused, ChatData, Data, EventData, EventDetail, FORMAT, Header,
+    INTERVENTION_DURATION_MS, Intervention, InterventionData, LateInput, MS_PER_STEP, MarkerPlaced,
+    MarkerRemoved, Message, MissionState, Msg, Perturbation, Player, PlayerKind, PlayerSpec,
+    PlayerState, RubbleCollapse, RubbleDestroyed, SeatData, SeatReason, Signal, StateData,
+    StopReason, Topic, Triage, TrialStart, TrialStop, VERSION, VictimCounts, VictimEvacuated,
+    VictimHandedOver, VictimMoved, civil_from_days, days_from_civil, elapsed_milliseconds,
+    format_timestamp, hash_hex, mission_timer, parse_timestamp, to_log,
 };

@@ -96,6 +96,7 @@ impl TryFrom<RawMessage> for Message {
             }
             Topic::Chat => Data::Chat(de(data)?),
             Topic::Intervention => Data::Intervention(de(data)?),
+            Topic::Withheld => Data::Withheld(de(data)?),
             Topic::Seat => Data::Seat(de(data)?),
             Topic::TrialStop => Data::TrialStop(de(data)?),
         };

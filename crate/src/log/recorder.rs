@@ -408,14 +408,15 @@ impl Recorder {
         self.intervention_line(data, unix_ms)
     }
 
-    /// An intervention line whose data the producer built ([`InterventionData::new`]).
+    /// An intervention line whose data the producer built ([`InterventionData::new`]):
+    /// `Intervention:Chat`, or `Intervention:Withheld` for a held-back candidate.
     pub fn intervention_line(
         &self,
         data: InterventionData,
         unix_ms: i64,
     ) -> Result<Message, RecordError> {
         self.check_open()?;
-        Ok(self.message(unix_ms, Data::Intervention(data)))
+        Ok(self.message(unix_ms, data.into_data()))
     }
 
     /// A seat line whose data the producer built ([`SeatData::new`]).

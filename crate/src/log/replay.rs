@@ -52,6 +52,8 @@ pub struct ReplayReport {
     pub chats: Vec<ChatData>,
     /// The interventions of the log, untouched.
     pub interventions: Vec<InterventionData>,
+    /// The candidates the advisors held back, untouched.
+    pub withheld: Vec<InterventionData>,
     /// The simulator in its final state.
     pub sim: GridSim,
 }
@@ -135,6 +137,7 @@ pub struct Replayer {
     pending: VecDeque<EventData>,
     chats: Vec<ChatData>,
     interventions: Vec<InterventionData>,
+    withheld: Vec<InterventionData>,
     stop: Option<TrialStop>,
 }
 
@@ -250,6 +253,7 @@ impl Replayer {
             pending: VecDeque::new(),
             chats: Vec::new(),
             interventions: Vec::new(),
+            withheld: Vec::new(),
             stop: None,
         })
     }
@@ -286,6 +290,11 @@ impl Replayer {
 
     pub fn interventions(&self) -> &[InterventionData] {
         &self.interventions
+    }
+
+    /// The candidates the advisors held back so far.
+    pub fn withheld(&self) -> &[InterventionData] {
+        &self.withheld
     }
 
     /// Takes the next line of the log.
@@ -398,6 +407,7 @@ impl Replayer {
             }
             Data::Chat(c) => self.chats.push(c.clone()),
             Data::Intervention(i) => self.interventions.push(i.clone()),
+            Data::Withheld(i) => self.withheld.push(i.clone()),
             // Who played a seat does not change what its inputs did.
             Data::Seat(_) => {}
             Data::TrialStop(t) => {
@@ -500,6 +510,7 @@ impl Replayer {
             reason: stop.reason,
             chats: self.chats,
             interventions: self.interventions,
+            withheld: self.withheld,
             sim: self.sim,
         })
     }

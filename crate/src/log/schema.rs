@@ -39,7 +39,8 @@ pub struct Msg {
     pub trial_id: String,
     /// The producer, e.g. `usar-generate`, `usar-web`, `usar-server`.
     pub source: String,
-    /// `start`, `stop`, `state`, `Event:…`, `Chat:Message`, `Intervention:Chat`.
+    /// `start`, `stop`, `state`, `Event:…`, `Chat:Message`, `Intervention:Chat`,
+    /// `Intervention:Withheld`.
     pub sub_type: String,
     pub version: String,
 }
@@ -62,6 +63,8 @@ pub enum Data {
     Event(EventData),
     Chat(ChatData),
     Intervention(InterventionData),
+    /// A candidate intervention the advisor held back (`withheld` says why).
+    Withheld(InterventionData),
     Seat(SeatData),
     TrialStop(TrialStop),
 }
@@ -74,17 +77,19 @@ pub enum Topic {
     Event,
     Chat,
     Intervention,
+    Withheld,
     Seat,
     TrialStop,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 7] = [
+    pub const ALL: [Topic; 8] = [
         Topic::TrialStart,
         Topic::State,
         Topic::Event,
         Topic::Chat,
         Topic::Intervention,
+        Topic::Withheld,
         Topic::Seat,
         Topic::TrialStop,
     ];
@@ -95,7 +100,7 @@ impl Topic {
             Topic::State => "observation",
             Topic::Event => "event",
             Topic::Chat => "chat",
-            Topic::Intervention => "agent",
+            Topic::Intervention | Topic::Withheld => "agent",
         }
     }
 
@@ -109,6 +114,7 @@ impl Topic {
             Topic::Event => None,
             Topic::Chat => Some("Chat:Message"),
             Topic::Intervention => Some("Intervention:Chat"),
+            Topic::Withheld => Some("Intervention:Withheld"),
         }
     }
 
@@ -131,6 +137,7 @@ impl Data {
             Data::Event(_) => Topic::Event,
             Data::Chat(_) => Topic::Chat,
             Data::Intervention(_) => Topic::Intervention,
+            Data::Withheld(_) => Topic::Withheld,
             Data::Seat(_) => Topic::Seat,
             Data::TrialStop(_) => Topic::TrialStop,
         }
@@ -632,11 +639,35 @@ pub struct Intervention {
     pub content: String,
     /// Participant ids that see it.
     pub receivers: Vec<String>,
+    /// What kind of intervention it is (`critical_waiting`, …).
+    pub kind: String,
+    /// How long it is shown, in milliseconds.
+    pub duration_ms: u32,
     /// Why the advisor intervened.
     pub explanation: String,
+    /// Why the advisor held it back; `None` when it was delivered.
+    pub withheld: Option<String>,
 }
 
-/// `data` of an intervention message (`agent` / `Intervention:Chat`).
+/// How long an intervention is shown when its producer does not say
+/// (ToMCAT's Study 3 interventions used 10 s).
+pub const INTERVENTION_DURATION_MS: u32 = 10_000;
+
+fn default_start() -> i64 {
+    -1
+}
+
+fn default_duration() -> u32 {
+    INTERVENTION_DURATION_MS
+}
+
+fn default_kind() -> String {
+    "chat".to_string()
+}
+
+/// `data` of an intervention message (`agent` / `Intervention:Chat`), and of
+/// a held-back candidate (`agent` / `Intervention:Withheld`), in the fields
+/// of the ASIST testbed's `Intervention:Chat`.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InterventionData {
@@ -645,10 +676,22 @@ pub struct InterventionData {
     pub created: u32,
     pub mission_timer: String,
     pub elapsed_milliseconds: u64,
+    /// When it is shown, in the testbed's sense: -1 = at once.
+    #[serde(default = "default_start")]
+    pub start: i64,
+    /// How long it is shown, in milliseconds.
+    #[serde(default = "default_duration")]
+    pub duration: u32,
     pub advisor: String,
     pub content: String,
     pub receivers: Vec<String>,
+    /// The intervention's kind (`critical_waiting`, `projection`, …).
+    #[serde(rename = "type", default = "default_kind")]
+    pub kind: String,
     pub explanation: String,
+    /// Why it was held back (only on `Intervention:Withheld` lines).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub withheld: Option<String>,
 }
 
 impl InterventionData {
@@ -659,17 +702,33 @@ impl InterventionData {
             advisor,
             content,
             receivers,
+            kind,
+            duration_ms,
             explanation,
+            withheld,
         } = intervention;
         InterventionData {
             id,
             created: step,
             mission_timer: mission_timer(total_steps, step),
             elapsed_milliseconds: elapsed_milliseconds(step),
+            start: -1,
+            duration: duration_ms,
             advisor,
             content,
             receivers,
+            kind,
             explanation,
+            withheld,
+        }
+    }
+
+    /// The payload of its log line: held back or delivered.
+    pub fn into_data(self) -> Data {
+        if self.withheld.is_some() {
+            Data::Withheld(self)
+        } else {
+            Data::Intervention(self)
         }
     }
 }
@@ -825,7 +884,7 @@ impl Message {
             Data::State(s) => s.step,
             Data::Event(e) => e.step,
             Data::Chat(c) => c.step,
-            Data::Intervention(i) => i.created,
+            Data::Intervention(i) | Data::Withheld(i) => i.created,
             Data::Seat(s) => s.step,
             Data::TrialStop(t) => t.step,
         }

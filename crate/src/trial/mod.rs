@@ -28,7 +28,7 @@ mod advisor;
 pub mod eval;
 mod frame;
 
-pub use advisor::{Advice, Advisor, AdvisorContext};
+pub use advisor::{Advice, Advisor, AdvisorContext, Directive};
 pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use frame::PlayerFrame;
 
@@ -513,8 +513,9 @@ impl Trial {
         })
     }
 
-    /// Asks every advisor about the tick just taken; records and returns
-    /// what they gave.
+    /// Asks every advisor about the tick just taken; records what they gave
+    /// and what they held back, posts the directives of what they gave on
+    /// the AI teammates' board, and returns what they gave.
     fn advise(
         &mut self,
         chat: &[ChatData],
@@ -529,29 +530,58 @@ impl Trial {
             let ctx = AdvisorContext {
                 sim: &self.sim,
                 windows: self.features.windows(),
+                features: self.features.latest(),
                 players: &self.players,
+                board: self.team.as_ref().map(|t| t.board()),
                 events: self.sim.events(),
                 chat,
             };
-            for advice in advisor.advise(&ctx) {
+            let advice = advisor.advise(&ctx);
+            for a in advice {
                 self.interventions_given += 1;
+                let delivered = a.withheld.is_none();
+                if delivered && let Some(d) = &a.directive {
+                    self.relay(d);
+                }
                 let intervention = Intervention {
                     id: format!("{}-{}", advisor.id(), self.interventions_given),
                     advisor: advisor.id().to_string(),
-                    content: advice.content,
-                    receivers: advice
+                    content: a.content,
+                    receivers: a
                         .receivers
                         .iter()
                         .filter_map(|&s| self.players.get(s))
                         .map(|p| p.participant_id.clone())
                         .collect(),
-                    explanation: advice.explanation,
+                    kind: a.kind,
+                    duration_ms: a.duration_ms,
+                    explanation: a.explanation,
+                    withheld: a.withheld,
                 };
-                given.push(self.record_intervention(intervention, now_ms)?);
+                let data = self.record_intervention(intervention, now_ms)?;
+                if delivered {
+                    given.push(data);
+                }
             }
         }
         self.advisors = advisors;
         Ok(given)
+    }
+
+    /// Posts an intervention's directive for the AI teammates, when the seat
+    /// it is addressed to (or, for the whole team, any seat) is played by a
+    /// planning agent.
+    fn relay(&mut self, d: &Directive) {
+        let reaches_ai = match d.to {
+            Some(t) => self.seats.get(t) == Some(&Seat::Planner),
+            None => self.seats.contains(&Seat::Planner),
+        };
+        if let Some(team) = self.team.as_mut()
+            && reaches_ai
+            && d.on_behalf < N_AGENTS
+        {
+            team.relay(&self.sim, d.on_behalf, d.to, d.kind.clone());
+        }
     }
 
     fn record_chat(

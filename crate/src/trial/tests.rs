@@ -257,11 +257,11 @@ impl Advisor for Scripted {
         if ctx.sim.step_count() != self.at {
             return Vec::new();
         }
-        vec![Advice {
-            receivers: self.receivers.clone(),
-            content: "medic, the critical victim in the west wing needs you".to_string(),
-            explanation: "scripted".to_string(),
-        }]
+        vec![Advice::chat(
+            self.receivers.clone(),
+            "medic, the critical victim in the west wing needs you",
+            "scripted",
+        )]
     }
 }
 
