@@ -48,6 +48,12 @@ enum Command {
     /// Fit the planning agents' parameters so their missions' features
     /// match a target set of sessions (coordinate search; writes a report).
     Calibrate(cmd::calibrate::CalibrateArgs),
+    /// The advisor: training data for its gate (counterfactual
+    /// continuations), and its measured effect on AI teams by condition.
+    Advisor {
+        #[command(subcommand)]
+        command: cmd::advisor::AdvisorCommand,
+    },
     /// Re-simulate a session log and check it reproduces its final state
     /// (exit 1: unreadable or malformed, 2: divergence); --serve then opens
     /// it in the browser's watch view.
@@ -63,6 +69,7 @@ fn main() {
         Command::Generate(args) => cmd::generate::run(&args),
         Command::Features(args) => cmd::features::run(&args),
         Command::Calibrate(args) => cmd::calibrate::run(&args),
+        Command::Advisor { command } => cmd::advisor::run(command),
         Command::Replay(args) => match cmd::replay::main(&args) {
             0 => Ok(()),
             code => std::process::exit(code),

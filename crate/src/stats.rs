@@ -4,7 +4,7 @@
 
 /// Mean, sample standard deviation and the half-width of the normal 95%
 /// confidence interval of the mean.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct MeanCi {
     pub n: usize,
     pub mean: f64,

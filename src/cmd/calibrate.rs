@@ -269,7 +269,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     let play = |params: &AgentParams| -> Result<Vec<Vec<f64>>> {
         parallel(args.episodes, args.jobs, |k| {
             let seed = args.seed.wrapping_add(k as u64);
-            let ep = record_episode(&config, params, seed, None, Some(1))?;
+            let ep = record_episode(&config, params, seed, None, Some(1), None)?;
             Ok(summarize(&ep.features.expect("tracked")))
         })
     };
@@ -511,7 +511,7 @@ mod tests {
         std::fs::create_dir_all(&logs).unwrap();
         for seed in 0..4 {
             let log = logs.join(format!("{seed}.jsonl"));
-            record_episode(&config, &slow, seed, Some(&log), None).unwrap();
+            record_episode(&config, &slow, seed, Some(&log), None, None).unwrap();
         }
         let out = dir.path().join("params.json");
         let args = CalibrateArgs {

@@ -296,7 +296,7 @@ mod tests {
         let mut live = Vec::new();
         for seed in [5, 6] {
             let log = dir.path().join(format!("s{seed}.jsonl"));
-            live.push(record_episode(&config, &params, seed, Some(&log), Some(40)).unwrap());
+            live.push(record_episode(&config, &params, seed, Some(&log), Some(40), None).unwrap());
         }
         let out = dir.path().join("f/features.npz");
         run(&args(vec![dir.path().to_path_buf()], out.clone(), 40)).unwrap();
@@ -330,7 +330,7 @@ mod tests {
             ..GridConfig::default()
         };
         let good = dir.path().join("a.jsonl");
-        record_episode(&config, &AgentParams::default(), 1, Some(&good), None).unwrap();
+        record_episode(&config, &AgentParams::default(), 1, Some(&good), None, None).unwrap();
         let bad = dir.path().join("b.jsonl");
         std::fs::write(&bad, "{\"not\": \"a log\"}\n").unwrap();
         let out = dir.path().join("out.npz");

@@ -7,6 +7,7 @@
 //! step), so every episode regenerates byte for byte from its seed:
 //! `--seed S+k --episodes 1` writes the same log as episode `k`.
 
+use super::advisor::{AdvisorOpts, Advisors};
 use super::features::{LogEntry, Sampled};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -17,6 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
+use usar_core::advisor::{AdvisorMode, Engine};
 use usar_core::agents::AgentParams;
 use usar_core::features::{FeatureTracker, MissionFeatures};
 use usar_core::grid::{GridConfig, GridSim, N_AGENTS, Randomization};
@@ -76,6 +78,13 @@ pub struct GenerateArgs {
     /// With --features: keep every K-th mission step (40: window ends).
     #[arg(long, default_value_t = 1)]
     pub every: u32,
+    /// The advisor of every episode (off, rules, on); its interventions and
+    /// held-back candidates are in the logs, and the AI teammates act on
+    /// what it tells them.
+    #[arg(long, value_parser = AdvisorMode::parse, default_value = "off")]
+    pub advisor: AdvisorMode,
+    #[command(flatten)]
+    pub advisor_models: AdvisorOpts,
 }
 
 fn parse_role(name: &str) -> Result<Role, String> {
@@ -185,6 +194,7 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
         "ms_per_step": MS_PER_STEP,
         "config": config,
         "params": params,
+        "advisor": args.advisor.name(),
     });
     if let Some(out) = &args.out {
         let manifest_path = out.join("generate.json");
@@ -195,6 +205,10 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
         .with_context(|| format!("writing {}", manifest_path.display()))?;
     }
     let every = args.features.as_ref().map(|_| args.every);
+    let advisors = match args.advisor {
+        AdvisorMode::Off => None,
+        _ => Some(Advisors::load(&args.advisor_models)?),
+    };
     let started = Instant::now();
     let results = parallel(args.episodes, args.jobs, |k| {
         let seed = args.seed.wrapping_add(k as u64);
@@ -202,7 +216,11 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
             .out
             .as_ref()
             .map(|o| o.join(format!("episode-{k:05}.jsonl")));
-        record_episode(&config, &params, seed, path.as_deref(), every)
+        let advisor = match &advisors {
+            Some(a) => a.engine(args.advisor)?,
+            None => None,
+        };
+        record_episode(&config, &params, seed, path.as_deref(), every, advisor)
             .with_context(|| format!("episode {k} (seed {seed})"))
     })?;
     let seconds = started.elapsed().as_secs_f64();
@@ -271,14 +289,16 @@ fn trial_id(config: &GridConfig, seed: u64) -> String {
     format!("generate-{}-{}-{seed}", config.mission, config.region)
 }
 
-/// Plays one episode; writes its session log to `log` and samples its
-/// forecasting features every `every` mission steps, each when asked for.
+/// Plays one episode, advised by `advisor` if given; writes its session log
+/// to `log` and samples its forecasting features every `every` mission
+/// steps, each when asked for.
 pub fn record_episode(
     config: &GridConfig,
     params: &AgentParams,
     seed: u64,
     log: Option<&Path>,
     every: Option<u32>,
+    advisor: Option<Engine>,
 ) -> Result<Episode> {
     let spec = LogSpec {
         trial_id: trial_id(config, seed),
@@ -291,6 +311,9 @@ pub fn record_episode(
         config = config.logged(spec);
     }
     let mut trial = Trial::new(config)?;
+    if let Some(engine) = advisor {
+        trial.add_advisor(Box::new(engine));
+    }
     let mut w = match log {
         Some(path) => {
             let file =
@@ -509,9 +532,9 @@ mod tests {
         };
         let params = AgentParams::default();
         let (a, b) = (dir.path().join("a.jsonl"), dir.path().join("b.jsonl"));
-        let ep = record_episode(&config, &params, 42, Some(&a), Some(1)).unwrap();
+        let ep = record_episode(&config, &params, 42, Some(&a), Some(1), None).unwrap();
         let (score, steps) = (ep.score, ep.steps);
-        record_episode(&config, &params, 42, Some(&b), None).unwrap();
+        record_episode(&config, &params, 42, Some(&b), None, None).unwrap();
         let text = std::fs::read_to_string(&a).unwrap();
         assert_eq!(text, std::fs::read_to_string(&b).unwrap());
         assert!(

@@ -1,5 +1,7 @@
 //! One module per `usar` command: its arguments (clap) and what it does.
 //!
+//! - [`advisor`]: `usar advisor data|eval` (and the advisor every native
+//!   producer builds);
 //! - [`maps`]: `usar maps import|stats|render`, with the converter in
 //!   [`import`] and the PNG pictures in [`picture`];
 //! - [`graph`]: `usar graph stats|baselines`;
@@ -12,6 +14,7 @@
 //!
 //! This is the only place that reads and writes files for `usar-core`.
 
+pub mod advisor;
 pub mod bench;
 pub mod calibrate;
 pub mod features;

@@ -28,6 +28,7 @@
 //! Models are injected through [`Gate`] and [`Projector`]; the core has no
 //! inference runtime of its own.
 
+pub mod counterfactual;
 pub mod rules;
 
 use crate::features::{FeatureRow, N_FEATURES};

@@ -8,7 +8,7 @@ use super::plan_map::PlanMap;
 use super::quick::{QuickChat, Sender};
 use super::view::Observer;
 use crate::grid::{Action, AgentInput, GridSim, N_AGENTS};
-use crate::seed::{SimRng, rng};
+use crate::seed::{SimRng, child_seed, rng, stream};
 use rand::RngExt;
 use std::collections::BTreeMap;
 
@@ -122,6 +122,15 @@ impl Team {
         );
     }
 
+    /// Replaces every agent's random stream with one from `seed` (stream
+    /// `AGENT + i`), keeping what they know and do: for counterfactual
+    /// continuations of a copied trial ([`crate::trial::Trial::fork`]).
+    pub fn reseed(&mut self, seed: u64) {
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            a.reseed(child_seed(seed, stream::AGENT + i as u64));
+        }
+    }
+
     /// A message an advisor relays for seat `from` (see
     /// [`crate::trial::Directive`]): the agents hear it next step, as if
     /// `from` had posted it, but it adds no chat line (the intervention is
@@ -212,6 +221,13 @@ impl RandomTeam {
 
     pub fn act(&mut self) -> [AgentInput; N_AGENTS] {
         std::array::from_fn(|i| self.act_for(i))
+    }
+
+    /// See [`Team::reseed`].
+    pub fn reseed(&mut self, seed: u64) {
+        for (i, r) in self.rngs.iter_mut().enumerate() {
+            *r = rng(child_seed(seed, stream::AGENT + i as u64));
+        }
     }
 
     /// The input of agent `i` (each agent has its own random stream, so

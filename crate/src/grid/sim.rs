@@ -25,7 +25,7 @@ use super::visibility::Visibility;
 use crate::catalog::{Catalog, Scenario};
 use crate::map::{AreaKind, Building, CellIdx, Mission, MissionEvent, NO_AREA, VictimType};
 use crate::role::Role;
-use crate::seed::{EpisodeSeeds, SimRng, rng};
+use crate::seed::{EpisodeSeeds, SimRng, child_seed, rng, stream};
 use rand::RngExt;
 use rand::seq::SliceRandom;
 
@@ -181,6 +181,14 @@ impl GridSim {
         };
         sim.reset(seed)?;
         Ok(sim)
+    }
+
+    /// Replaces the environment's random stream (stochastic movement) with
+    /// one from `seed`, keeping the state: for counterfactual continuations
+    /// of a copied simulator ([`crate::trial::Trial::fork`]). A reseeded
+    /// simulator no longer matches its episode's log.
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = rng(child_seed(seed, stream::ENV));
     }
 
     /// Starts a new episode from `seed` (layout randomization and start cells follow the seed).

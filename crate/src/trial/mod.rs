@@ -156,6 +156,8 @@ pub struct StepReport {
     pub chat: Vec<ChatData>,
     /// Interventions the advisors gave in this tick.
     pub interventions: Vec<InterventionData>,
+    /// Candidates the advisors held back in this tick (`withheld` says why).
+    pub withheld: Vec<InterventionData>,
     /// Session-log lines written since the previous report, in order.
     pub lines: Vec<Message>,
     /// The mission is over (the trial-stop line is in `lines`).
@@ -493,7 +495,7 @@ impl Trial {
             self.outbox
                 .extend(rec.step_late(&self.sim, &inputs, late, now_ms)?);
         }
-        let interventions = self.advise(&chat, now_ms)?;
+        let (interventions, withheld) = self.advise(&chat, now_ms)?;
         let ended = self.sim.done();
         if ended {
             self.finish(StopReason::Completed, now_ms)?;
@@ -508,6 +510,7 @@ impl Trial {
             events: self.sim.events().to_vec(),
             chat,
             interventions,
+            withheld,
             lines: std::mem::take(&mut self.outbox),
             ended,
         })
@@ -515,28 +518,19 @@ impl Trial {
 
     /// Asks every advisor about the tick just taken; records what they gave
     /// and what they held back, posts the directives of what they gave on
-    /// the AI teammates' board, and returns what they gave.
+    /// the AI teammates' board, and returns both.
     fn advise(
         &mut self,
         chat: &[ChatData],
         now_ms: i64,
-    ) -> Result<Vec<InterventionData>, TrialError> {
-        let mut given = Vec::new();
+    ) -> Result<(Vec<InterventionData>, Vec<InterventionData>), TrialError> {
+        let (mut given, mut held) = (Vec::new(), Vec::new());
         if self.advisors.is_empty() {
-            return Ok(given);
+            return Ok((given, held));
         }
         let mut advisors = std::mem::take(&mut self.advisors);
         for advisor in &mut advisors {
-            let ctx = AdvisorContext {
-                sim: &self.sim,
-                windows: self.features.windows(),
-                features: self.features.latest(),
-                players: &self.players,
-                board: self.team.as_ref().map(|t| t.board()),
-                events: self.sim.events(),
-                chat,
-            };
-            let advice = advisor.advise(&ctx);
+            let advice = advisor.advise(&self.context(chat));
             for a in advice {
                 self.interventions_given += 1;
                 let delivered = a.withheld.is_none();
@@ -561,17 +555,74 @@ impl Trial {
                 let data = self.record_intervention(intervention, now_ms)?;
                 if delivered {
                     given.push(data);
+                } else {
+                    held.push(data);
                 }
             }
         }
         self.advisors = advisors;
-        Ok(given)
+        Ok((given, held))
+    }
+
+    /// What an advisor sees now, with `chat` as the tick's chat (the
+    /// [`StepReport::chat`] of the last step).
+    pub fn context<'a>(&'a self, chat: &'a [ChatData]) -> AdvisorContext<'a> {
+        AdvisorContext {
+            sim: &self.sim,
+            windows: self.features.windows(),
+            features: self.features.latest(),
+            players: &self.players,
+            board: self.team.as_ref().map(|t| t.board()),
+            events: self.sim.events(),
+            chat,
+        }
+    }
+
+    /// A copy of this trial for counterfactual continuations ("what if the
+    /// advisor had said this here?"): the same state, AI seats and board,
+    /// but no session log and no advisors. `seed` (when given) reseeds the
+    /// simulator's movement and the agents' random choices, so that one
+    /// snapshot can be continued several ways; a fork never writes a log, so
+    /// the replay invariant of logged trials is untouched.
+    pub fn fork(&self, seed: Option<u64>) -> Trial {
+        let mut sim = self.sim.clone();
+        let mut team = self.team.clone();
+        let mut random = self.random.clone();
+        if let Some(seed) = seed {
+            sim.reseed(seed);
+            if let Some(t) = team.as_mut() {
+                t.reseed(seed);
+            }
+            if let Some(r) = random.as_mut() {
+                r.reseed(seed);
+            }
+        }
+        Trial {
+            sim,
+            seats: self.seats.clone(),
+            players: self.players.clone(),
+            team,
+            params: self.params.clone(),
+            random,
+            queued: self.queued,
+            recorder: None,
+            advisors: Vec::new(),
+            interventions_given: self.interventions_given,
+            outbox: Vec::new(),
+            pending_chat: self.pending_chat.clone(),
+            last_chat: self.last_chat.clone(),
+            last_interventions: self.last_interventions.clone(),
+            last_ms: self.last_ms,
+            stopped: self.stopped,
+            features: self.features.clone(),
+        }
     }
 
     /// Posts an intervention's directive for the AI teammates, when the seat
     /// it is addressed to (or, for the whole team, any seat) is played by a
-    /// planning agent.
-    fn relay(&mut self, d: &Directive) {
+    /// planning agent, and says whether it did. Delivered advice is relayed
+    /// by the trial itself; this is for counterfactual forks.
+    pub fn relay(&mut self, d: &Directive) -> bool {
         let reaches_ai = match d.to {
             Some(t) => self.seats.get(t) == Some(&Seat::Planner),
             None => self.seats.contains(&Seat::Planner),
@@ -581,7 +632,9 @@ impl Trial {
             && d.on_behalf < N_AGENTS
         {
             team.relay(&self.sim, d.on_behalf, d.to, d.kind.clone());
+            return true;
         }
+        false
     }
 
     fn record_chat(

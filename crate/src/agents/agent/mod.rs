@@ -263,6 +263,11 @@ pub(crate) struct Agent {
 }
 
 impl Agent {
+    /// A new random stream, the rest unchanged ([`super::Team::reseed`]).
+    pub(crate) fn reseed(&mut self, seed: u64) {
+        self.rng = rng(seed);
+    }
+
     pub(crate) fn new(
         plan: &PlanMap,
         me: usize,
