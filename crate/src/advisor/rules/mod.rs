@@ -19,7 +19,8 @@ use crate::role::Role;
 /// One of each rule, in the order the engine asks them (`projector`: the
 /// forecaster the projection rule reads; without one it stays quiet).
 pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
-    let _ = projector;
+    // No rule reads the forecaster yet (the projection rule will).
+    drop(projector);
     vec![Box::new(CriticalWaiting::default())]
 }
 
