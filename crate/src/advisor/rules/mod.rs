@@ -8,12 +8,14 @@
 //! planning agent does with each kind is documented in `docs/advisor.md`.
 
 mod critical_waiting;
+mod left_behind;
 
 pub use critical_waiting::CriticalWaiting;
+pub use left_behind::LeftBehind;
 
 use super::{Projector, Rule};
-use crate::grid::GridSim;
-use crate::map::{AreaIdx, CellIdx, NO_AREA};
+use crate::grid::{Dir, GridSim, VictimState};
+use crate::map::{AreaIdx, CellIdx, NO_AREA, VictimType};
 use crate::role::Role;
 
 /// One of each rule, in the order the engine asks them (`projector`: the
@@ -21,8 +23,16 @@ use crate::role::Role;
 pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
     // No rule reads the forecaster yet (the projection rule will).
     drop(projector);
-    vec![Box::new(CriticalWaiting::default())]
+    vec![
+        Box::new(CriticalWaiting::default()),
+        Box::new(LeftBehind::default()),
+    ]
 }
+
+/// What a clear-rubble request is worth when no untreated victim lies in
+/// the room behind the rubble: a regular victim's points, since the way may
+/// still lead to one nobody has found.
+pub const CLEAR_VALUE_EMPTY: u32 = 10;
 
 /// Squared distance in cells between two cells.
 pub fn dist2(sim: &GridSim, a: CellIdx, b: CellIdx) -> u32 {
@@ -30,6 +40,74 @@ pub fn dist2(sim: &GridSim, a: CellIdx, b: CellIdx) -> u32 {
     let (br, bc) = sim.building().row_col(b);
     let (dr, dc) = (ar.abs_diff(br), ac.abs_diff(bc));
     (dr * dr + dc * dc) as u32
+}
+
+/// Manhattan distance in cells between two cells.
+pub fn manhattan(sim: &GridSim, a: CellIdx, b: CellIdx) -> u32 {
+    let (ar, ac) = sim.building().row_col(a);
+    let (br, bc) = sim.building().row_col(b);
+    (ar.abs_diff(br) + ac.abs_diff(bc)) as u32
+}
+
+/// The cell one step from `cell` towards `dir`, if inside the grid.
+pub fn step_towards(sim: &GridSim, cell: CellIdx, dir: Dir) -> Option<CellIdx> {
+    let b = sim.building();
+    let (r, c) = b.row_col(cell);
+    let (dr, dc) = dir.delta();
+    let (r, c) = (
+        r.checked_add_signed(dr as isize)?,
+        c.checked_add_signed(dc as isize)?,
+    );
+    (r < b.height && c < b.width).then(|| b.idx(r, c))
+}
+
+/// The four neighbours of `cell` inside the grid (north, east, south, west).
+pub fn neighbours(sim: &GridSim, cell: CellIdx) -> impl Iterator<Item = CellIdx> + '_ {
+    Dir::ALL
+        .into_iter()
+        .filter_map(move |d| step_towards(sim, cell, d))
+}
+
+/// Points of a victim of type `t` in this mission.
+pub fn points_of(sim: &GridSim, t: VictimType) -> u32 {
+    let p = &sim.mission().points;
+    if t.is_critical() {
+        p.critical
+    } else {
+        p.regular
+    }
+}
+
+/// Points of the unstabilized victims lying in area `room` (none for
+/// [`NO_AREA`], the unlabelled cells).
+pub fn open_points(sim: &GridSim, room: AreaIdx) -> u32 {
+    if room == NO_AREA {
+        return 0;
+    }
+    sim.victims()
+        .iter()
+        .filter(|v| v.state == VictimState::Unstabilized)
+        .filter(|v| v.cell.is_some_and(|c| sim.building().area_of(c) == room))
+        .map(|v| points_of(sim, v.victim_type))
+        .sum()
+}
+
+/// What clearing the way into `room` is worth, for a clear-rubble request:
+/// the points of its untreated victims, or [`CLEAR_VALUE_EMPTY`].
+pub fn clear_value(sim: &GridSim, room: AreaIdx) -> u32 {
+    match open_points(sim, room) {
+        0 => CLEAR_VALUE_EMPTY,
+        p => p,
+    }
+}
+
+/// The name of the area `room` for advice (`M3`, or `the hallway`).
+pub fn area_name(sim: &GridSim, room: AreaIdx) -> String {
+    if room == NO_AREA {
+        "the hallway".to_string()
+    } else {
+        sim.building().areas[room as usize].id.clone()
+    }
 }
 
 /// Distance in metres (cells), rounded.
@@ -63,12 +141,7 @@ pub fn nearest_seat(sim: &GridSim, cell: CellIdx, pick: impl Fn(usize) -> bool) 
 /// The area of `cell` and its name for advice (`M3`, or `the hallway`).
 pub fn place(sim: &GridSim, cell: CellIdx) -> (AreaIdx, String) {
     let a = sim.building().area_of(cell);
-    let name = if a == NO_AREA {
-        "the hallway".to_string()
-    } else {
-        sim.building().areas[a as usize].id.clone()
-    };
-    (a, name)
+    (a, area_name(sim, a))
 }
 
 /// A role's name with a capital, to address a player (`Engineer`).
