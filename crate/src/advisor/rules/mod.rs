@@ -9,9 +9,11 @@
 
 mod critical_waiting;
 mod left_behind;
+mod rubble_blocking;
 
 pub use critical_waiting::CriticalWaiting;
 pub use left_behind::LeftBehind;
+pub use rubble_blocking::RubbleBlocking;
 
 use super::{Projector, Rule};
 use crate::grid::{Dir, GridSim, VictimState};
@@ -26,6 +28,7 @@ pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
     vec![
         Box::new(CriticalWaiting::default()),
         Box::new(LeftBehind::default()),
+        Box::new(RubbleBlocking::default()),
     ]
 }
 
