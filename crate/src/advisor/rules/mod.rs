@@ -10,10 +10,12 @@
 mod critical_waiting;
 mod left_behind;
 mod rubble_blocking;
+mod trapped;
 
 pub use critical_waiting::CriticalWaiting;
 pub use left_behind::LeftBehind;
 pub use rubble_blocking::RubbleBlocking;
+pub use trapped::Trapped;
 
 use super::{Projector, Rule};
 use crate::grid::{Dir, GridSim, VictimState};
@@ -29,6 +31,7 @@ pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
         Box::new(CriticalWaiting::default()),
         Box::new(LeftBehind::default()),
         Box::new(RubbleBlocking::default()),
+        Box::new(Trapped::default()),
     ]
 }
 
