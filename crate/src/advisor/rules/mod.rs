@@ -9,11 +9,13 @@
 
 mod critical_waiting;
 mod left_behind;
+mod marker_unacted;
 mod rubble_blocking;
 mod trapped;
 
 pub use critical_waiting::CriticalWaiting;
 pub use left_behind::LeftBehind;
+pub use marker_unacted::MarkerUnacted;
 pub use rubble_blocking::RubbleBlocking;
 pub use trapped::Trapped;
 
@@ -32,6 +34,7 @@ pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
         Box::new(LeftBehind::default()),
         Box::new(RubbleBlocking::default()),
         Box::new(Trapped::default()),
+        Box::new(MarkerUnacted::default()),
     ]
 }
 
