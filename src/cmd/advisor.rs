@@ -134,7 +134,11 @@ fn mission_config(id: &str, steps: Option<u32>) -> Result<GridConfig> {
 #[derive(Args, Debug)]
 pub struct DataArgs {
     /// Missions, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "saturn-a,saturn-b,saturn-c,saturn-d")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "saturn-a,saturn-b,saturn-c,saturn-d"
+    )]
     pub missions: Vec<String>,
     /// Episodes per mission; episode k of mission m uses seed + 1000 m + k.
     #[arg(long, default_value_t = 8)]
@@ -162,7 +166,11 @@ pub struct DataArgs {
 #[derive(Args, Debug)]
 pub struct EvalArgs {
     /// Missions, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "saturn-a,saturn-b,saturn-c,saturn-d")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "saturn-a,saturn-b,saturn-c,saturn-d"
+    )]
     pub missions: Vec<String>,
     /// Episodes per mission and condition; episode k uses seed + k under
     /// every condition (paired).
@@ -340,7 +348,11 @@ fn data(args: &DataArgs) -> Result<()> {
     let input_names: Vec<String> = FEATURE_NAMES
         .iter()
         .map(|s| s.to_string())
-        .chain(InterventionType::ALL.iter().map(|t| format!("type_{}", t.name())))
+        .chain(
+            InterventionType::ALL
+                .iter()
+                .map(|t| format!("type_{}", t.name())),
+        )
         .chain(Role::ALL.iter().map(|r| format!("role_{}", r.name())))
         .collect();
     let manifest = serde_json::json!({
@@ -469,9 +481,9 @@ fn eval(args: &EvalArgs) -> Result<()> {
         );
         println!("|---|---|---|---|---|---|");
         for r in &rows {
-            let vs = r
-                .m1_vs_off
-                .map_or("—".to_string(), |d| format!("{:+.1} ± {:.1}", d.mean, d.ci95));
+            let vs = r.m1_vs_off.map_or("—".to_string(), |d| {
+                format!("{:+.1} ± {:.1}", d.mean, d.ci95)
+            });
             println!(
                 "| {} | {} | {:.1} ± {:.1} | {vs} | {:.1} | {:.1} |",
                 r.mission,

@@ -85,7 +85,10 @@ mod tests {
             f.sim().state_hash()
         };
         assert_eq!(run(3), run(3));
-        assert!((1..6).any(|s| run(s) != run(0)), "reseeding changed nothing");
+        assert!(
+            (1..6).any(|s| run(s) != run(0)),
+            "reseeding changed nothing"
+        );
     }
 
     #[test]
@@ -123,5 +126,81 @@ mod tests {
         let seats = [Seat::Planner, Seat::human("P1"), Seat::Planner];
         let mut h = Trial::new(TrialConfig::new(config, 1, seats)).unwrap();
         assert!(!h.relay(&d));
+    }
+
+    #[test]
+    fn a_relayed_request_is_cancelled_once_it_no_longer_needs_doing() {
+        let t = short_trial();
+        let sim = t.sim();
+        // A cell with no victim: a Gather there needs nothing.
+        let empty = (0..sim.building().len() as u32)
+            .find(|&c| sim.enterable(c) && sim.victim_at(c).is_none())
+            .unwrap();
+        let room = sim.building().area_of(empty);
+        let stale = Directive {
+            on_behalf: 0,
+            to: Some(1),
+            kind: MsgKind::Gather {
+                victim: empty,
+                room,
+            },
+        };
+        let mut f = t.fork(None);
+        assert!(f.relay(&stale));
+        for _ in 0..3 {
+            f.step(&[None; N_AGENTS], 0).unwrap();
+        }
+        let open = |f: &Trial| {
+            f.team()
+                .unwrap()
+                .board()
+                .requests()
+                .iter()
+                .any(|r| r.msg.kind == stale.kind)
+        };
+        assert!(!open(&f), "a request for an empty cell stayed open");
+        // One that still needs doing stays open until its time is up.
+        let victim = sim
+            .victims()
+            .iter()
+            .find(|v| v.state == crate::grid::VictimState::Unstabilized && v.cell.is_some())
+            .and_then(|v| v.cell)
+            .unwrap();
+        let live = Directive {
+            on_behalf: 0,
+            to: Some(1),
+            kind: MsgKind::Gather {
+                victim,
+                room: sim.building().area_of(victim),
+            },
+        };
+        let mut f = t.fork(None);
+        assert!(f.relay(&live));
+        for _ in 0..3 {
+            f.step(&[None; N_AGENTS], 0).unwrap();
+        }
+        let still = live.still_needed(f.sim());
+        let on_board = f
+            .team()
+            .unwrap()
+            .board()
+            .requests()
+            .iter()
+            .any(|r| r.msg.kind == live.kind);
+        assert_eq!(on_board, still);
+        for _ in 0..crate::trial::RELAYED_TTL_STEPS {
+            if f.done() {
+                break;
+            }
+            f.step(&[None; N_AGENTS], 0).unwrap();
+        }
+        let on_board = f
+            .team()
+            .unwrap()
+            .board()
+            .requests()
+            .iter()
+            .any(|r| r.msg.kind == live.kind);
+        assert!(!on_board, "a relayed request outlived its time");
     }
 }

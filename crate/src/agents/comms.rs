@@ -275,8 +275,8 @@ impl Board {
     }
 
     /// Posts a message without a chat line (an advisor relaying a request
-    /// for a teammate; see [`crate::trial::Directive`]).
-    pub fn relay(&mut self, from: u8, to: Option<u8>, step: u32, kind: MsgKind) {
+    /// for a teammate; see [`crate::trial::Directive`]); returns its id.
+    pub fn relay(&mut self, from: u8, to: Option<u8>, step: u32, kind: MsgKind) -> MsgId {
         let id = self.next_id;
         self.next_id += 1;
         self.pending.push(Message {
@@ -286,6 +286,7 @@ impl Board {
             to,
             kind,
         });
+        id
     }
 
     /// Starts a step: delivers what was posted and updates the queue.

@@ -34,7 +34,9 @@ mod team;
 mod view;
 
 pub use agent::Task;
-pub use comms::{Board, BusyReason, ChatLine, Message, MsgId, MsgKind, Request, RoomStatus};
+pub use comms::{
+    Board, BusyReason, ChatLine, Message, MsgId, MsgKind, Request, RoomStatus, priority,
+};
 pub use params::{AgentParams, ChatHabits, MarkerHabits, Mistakes, ParamsError};
 pub use plan_map::PlanMap;
 pub use quick::{QUICK_CHAT, QuickChat, QuickChatButton};

@@ -135,10 +135,16 @@ impl Team {
     /// [`crate::trial::Directive`]): the agents hear it next step, as if
     /// `from` had posted it, but it adds no chat line (the intervention is
     /// what people read).
-    pub fn relay(&mut self, sim: &GridSim, from: usize, to: Option<usize>, kind: MsgKind) {
+    pub fn relay(
+        &mut self,
+        sim: &GridSim,
+        from: usize,
+        to: Option<usize>,
+        kind: MsgKind,
+    ) -> super::MsgId {
         self.begin(sim);
         self.board
-            .relay(from as u8, to.map(|t| t as u8), sim.step_count(), kind);
+            .relay(from as u8, to.map(|t| t as u8), sim.step_count(), kind)
     }
 
     /// A quick chat from seat `from` (a person): posts the structured

@@ -10,8 +10,9 @@
 
 use crate::agents::{Board, MsgKind};
 use crate::features::FeatureRow;
-use crate::grid::{Event, GridSim, N_AGENTS};
+use crate::grid::{Event, GridSim, N_AGENTS, VictimState};
 use crate::log::{ChatData, INTERVENTION_DURATION_MS, PlayerSpec};
+use crate::map::CellIdx;
 
 /// What an advisor sees after a tick.
 #[derive(Clone, Copy, Debug)]
@@ -43,6 +44,35 @@ pub struct Directive {
     pub on_behalf: usize,
     pub to: Option<usize>,
     pub kind: MsgKind,
+}
+
+/// How long a relayed request stays on the AI teammates' board at most
+/// (90 s): long enough to walk across the building, short enough that a
+/// request nobody could serve does not keep pulling teammates back.
+pub const RELAYED_TTL_STEPS: u32 = 90 * crate::grid::HZ;
+
+impl Directive {
+    /// Whether what it asks for still needs doing: an untreated victim is
+    /// still there (`Gather`, `NeedMedic`), a stabilized one still waits
+    /// (`MoveVictim`), the rubble is still there (`ClearRubble`,
+    /// `Trapped`). The trial cancels a relayed request once it does not,
+    /// as the player it stands for would have.
+    pub fn still_needed(&self, sim: &GridSim) -> bool {
+        let victim_in = |c: CellIdx, state: VictimState| {
+            sim.victim_at(c)
+                .is_some_and(|v| sim.victims()[v as usize].state == state)
+        };
+        let rubble = |c: CellIdx| sim.rubble().get(c as usize).is_some_and(|&h| h > 0);
+        match &self.kind {
+            MsgKind::Gather { victim, .. } | MsgKind::NeedMedic { victim, .. } => {
+                victim_in(*victim, VictimState::Unstabilized)
+            }
+            MsgKind::MoveVictim { victim, .. } => victim_in(*victim, VictimState::Stabilized),
+            MsgKind::ClearRubble { target, .. } => rubble(*target),
+            MsgKind::Trapped { rubble: cells, .. } => cells.iter().any(|&c| rubble(c)),
+            _ => true,
+        }
+    }
 }
 
 /// One intervention an advisor gives now, or a candidate it held back.

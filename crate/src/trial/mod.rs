@@ -28,11 +28,11 @@ mod advisor;
 pub mod eval;
 mod frame;
 
-pub use advisor::{Advice, Advisor, AdvisorContext, Directive};
+pub use advisor::{Advice, Advisor, AdvisorContext, Directive, RELAYED_TTL_STEPS};
 pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use frame::PlayerFrame;
 
-use crate::agents::{AgentParams, MsgKind, ParamsError, RandomTeam, Team};
+use crate::agents::{AgentParams, MsgId, MsgKind, ParamsError, RandomTeam, Team, priority};
 use crate::features::{FeatureRow, FeatureWindows};
 use crate::grid::{
     AgentInput, ConfigError, Event, GridConfig, GridSim, N_AGENTS, StepOutcome, own_events,
@@ -179,6 +179,9 @@ pub struct Trial {
     recorder: Option<Recorder>,
     advisors: Vec<Box<dyn Advisor>>,
     interventions_given: u32,
+    /// Requests the advisors relayed that are still open: (board id, step
+    /// relayed, directive).
+    relayed: Vec<(MsgId, u32, Directive)>,
     /// Log lines not yet handed out.
     outbox: Vec<Message>,
     /// Chat sent since the last tick (delivered with the next one).
@@ -262,6 +265,7 @@ impl Trial {
             recorder,
             advisors: Vec::new(),
             interventions_given: 0,
+            relayed: Vec::new(),
             outbox,
             pending_chat: Vec::new(),
             last_chat: Vec::new(),
@@ -495,6 +499,7 @@ impl Trial {
             self.outbox
                 .extend(rec.step_late(&self.sim, &inputs, late, now_ms)?);
         }
+        self.cancel_stale_relays();
         let (interventions, withheld) = self.advise(&chat, now_ms)?;
         let ended = self.sim.done();
         if ended {
@@ -608,6 +613,7 @@ impl Trial {
             recorder: None,
             advisors: Vec::new(),
             interventions_given: self.interventions_given,
+            relayed: self.relayed.clone(),
             outbox: Vec::new(),
             pending_chat: self.pending_chat.clone(),
             last_chat: self.last_chat.clone(),
@@ -631,10 +637,31 @@ impl Trial {
             && reaches_ai
             && d.on_behalf < N_AGENTS
         {
-            team.relay(&self.sim, d.on_behalf, d.to, d.kind.clone());
+            let id = team.relay(&self.sim, d.on_behalf, d.to, d.kind.clone());
+            if priority(&d.kind).is_some() {
+                self.relayed.push((id, self.sim.step_count(), d.clone()));
+            }
             return true;
         }
         false
+    }
+
+    /// Cancels the relayed requests that no longer need doing or have been
+    /// open for [`RELAYED_TTL_STEPS`] (the player a request stands for is
+    /// not an agent that would cancel it itself).
+    fn cancel_stale_relays(&mut self) {
+        let Some(team) = self.team.as_mut() else {
+            return;
+        };
+        let step = self.sim.step_count();
+        let sim = &self.sim;
+        self.relayed.retain(|(id, at, d)| {
+            let open = d.still_needed(sim) && step < at + RELAYED_TTL_STEPS;
+            if !open {
+                team.relay(sim, d.on_behalf, None, MsgKind::Cancel { request: *id });
+            }
+            open
+        });
     }
 
     fn record_chat(
