@@ -11,6 +11,10 @@ mod critical_waiting;
 
 pub use critical_waiting::CriticalWaiting;
 
+mod projection;
+
+pub use projection::ProjectionRule;
+
 use super::{Projector, Rule};
 use crate::grid::GridSim;
 use crate::map::{AreaIdx, CellIdx, NO_AREA};
@@ -19,8 +23,10 @@ use crate::role::Role;
 /// One of each rule, in the order the engine asks them (`projector`: the
 /// forecaster the projection rule reads; without one it stays quiet).
 pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
-    let _ = projector;
-    vec![Box::new(CriticalWaiting::default())]
+    vec![
+        Box::new(CriticalWaiting::default()),
+        Box::new(ProjectionRule::new(projector)),
+    ]
 }
 
 /// Squared distance in cells between two cells.

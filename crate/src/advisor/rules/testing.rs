@@ -37,6 +37,21 @@ impl Harness {
         }
     }
 
+    /// With `config` as given (planning, mission length, features).
+    pub fn with_config(rows: &[&str], config: GridConfig) -> Harness {
+        Harness::from_scenario(ascii::scenario(rows).unwrap(), config)
+    }
+
+    fn from_scenario(scenario: crate::catalog::Scenario, config: GridConfig) -> Harness {
+        let sim = GridSim::with_scenario(scenario, config, 1).unwrap();
+        Harness {
+            players: PlayerSpec::ai_team(sim.config()),
+            features: FeatureWindows::new(&sim),
+            sim,
+            chat: Vec::new(),
+        }
+    }
+
     pub fn at(&self, row: usize, col: usize) -> CellIdx {
         self.sim.building().idx(row, col)
     }
