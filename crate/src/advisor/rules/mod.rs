@@ -12,8 +12,10 @@ mod critical_waiting;
 pub use critical_waiting::CriticalWaiting;
 
 mod projection;
+mod unanswered_help;
 
 pub use projection::ProjectionRule;
+pub use unanswered_help::UnansweredHelp;
 
 use super::{Projector, Rule};
 use crate::grid::GridSim;
@@ -25,6 +27,7 @@ use crate::role::Role;
 pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
     vec![
         Box::new(CriticalWaiting::default()),
+        Box::new(UnansweredHelp::default()),
         Box::new(ProjectionRule::new(projector)),
     ]
 }

@@ -2,6 +2,7 @@
 //! and the context a rule sees after each step.
 
 use crate::advisor::{Candidate, Rule};
+use crate::agents::Board;
 use crate::features::FeatureWindows;
 use crate::grid::{Action, AgentInput, Dir, Features, GridConfig, GridSim, N_AGENTS, ascii};
 use crate::log::{ChatData, PlayerSpec};
@@ -88,6 +89,39 @@ impl Harness {
             features: self.features.latest(),
             players: &self.players,
             board: None,
+            events: self.sim.events(),
+            chat: &self.chat,
+        };
+        let out = rule.check(&ctx);
+        self.chat.clear();
+        out
+    }
+
+    /// `n` steps of standing still with `board` as the AI teammates'
+    /// board, asking `rule` after each; returns every candidate it proposed.
+    pub fn idle_with_board(
+        &mut self,
+        n: u32,
+        rule: &mut dyn Rule,
+        board: &Board,
+    ) -> Vec<Candidate> {
+        let mut out = Vec::new();
+        for _ in 0..n {
+            self.step([Action::Still; N_AGENTS]);
+            out.extend(self.check_with_board(rule, board));
+        }
+        out
+    }
+
+    /// What `rule` proposes after the last step, with `board` as the AI
+    /// teammates' board.
+    pub fn check_with_board(&mut self, rule: &mut dyn Rule, board: &Board) -> Vec<Candidate> {
+        let ctx = AdvisorContext {
+            sim: &self.sim,
+            windows: self.features.windows(),
+            features: self.features.latest(),
+            players: &self.players,
+            board: Some(board),
             events: self.sim.events(),
             chat: &self.chat,
         };
