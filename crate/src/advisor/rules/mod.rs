@@ -11,9 +11,11 @@ mod critical_waiting;
 
 pub use critical_waiting::CriticalWaiting;
 
+mod beeps_ignored;
 mod projection;
 mod unanswered_help;
 
+pub use beeps_ignored::BeepsIgnored;
 pub use projection::ProjectionRule;
 pub use unanswered_help::UnansweredHelp;
 
@@ -28,6 +30,7 @@ pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
     vec![
         Box::new(CriticalWaiting::default()),
         Box::new(UnansweredHelp::default()),
+        Box::new(BeepsIgnored::default()),
         Box::new(ProjectionRule::new(projector)),
     ]
 }

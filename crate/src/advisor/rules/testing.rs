@@ -6,7 +6,7 @@ use crate::agents::Board;
 use crate::features::FeatureWindows;
 use crate::grid::{Action, AgentInput, Dir, Features, GridConfig, GridSim, N_AGENTS, ascii};
 use crate::log::{ChatData, PlayerSpec};
-use crate::map::CellIdx;
+use crate::map::{Area, AreaIdx, AreaKind, Building, CellIdx, NO_AREA};
 use crate::trial::AdvisorContext;
 
 /// Agent 0 medic, 1 engineer, 2 transporter (the default roles), no
@@ -41,6 +41,50 @@ impl Harness {
     /// With `config` as given (planning, mission length, features).
     pub fn with_config(rows: &[&str], config: GridConfig) -> Harness {
         Harness::from_scenario(ascii::scenario(rows).unwrap(), config)
+    }
+
+    /// With areas of their own instead of one room: `areas` has a row per
+    /// map row, where a digit `k` puts the cell in area `ids[k]` and any
+    /// other character in no area. The signal plates (`S`) report on area 0.
+    pub fn with_areas(
+        rows: &[&str],
+        areas: &[&str],
+        ids: &[(&str, AreaKind)],
+        config: GridConfig,
+    ) -> Harness {
+        let mut scenario = ascii::scenario(rows).unwrap();
+        let b = &scenario.building;
+        let area_of: Vec<AreaIdx> = areas
+            .iter()
+            .flat_map(|row| row.chars())
+            .map(|ch| match ch.to_digit(10) {
+                Some(k) if (k as usize) < ids.len() => k as AreaIdx,
+                _ => NO_AREA,
+            })
+            .collect();
+        assert_eq!(area_of.len(), b.len(), "one area character per cell");
+        let areas = ids
+            .iter()
+            .map(|&(id, kind)| Area {
+                id: id.to_string(),
+                name: id.to_string(),
+                kind,
+            })
+            .collect();
+        scenario.building = Building::from_parts(
+            b.name.clone(),
+            b.origin_x,
+            b.origin_z,
+            b.width,
+            b.height,
+            b.cells().to_vec(),
+            area_of,
+            areas,
+            Vec::new(),
+            b.zones.clone(),
+        )
+        .unwrap();
+        Harness::from_scenario(scenario, config)
     }
 
     fn from_scenario(scenario: crate::catalog::Scenario, config: GridConfig) -> Harness {
