@@ -12,10 +12,12 @@ mod critical_waiting;
 pub use critical_waiting::CriticalWaiting;
 
 mod beeps_ignored;
+mod late_evacuation;
 mod projection;
 mod unanswered_help;
 
 pub use beeps_ignored::BeepsIgnored;
+pub use late_evacuation::LateEvacuation;
 pub use projection::ProjectionRule;
 pub use unanswered_help::UnansweredHelp;
 
@@ -31,6 +33,7 @@ pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
         Box::new(CriticalWaiting::default()),
         Box::new(UnansweredHelp::default()),
         Box::new(BeepsIgnored::default()),
+        Box::new(LateEvacuation::default()),
         Box::new(ProjectionRule::new(projector)),
     ]
 }
