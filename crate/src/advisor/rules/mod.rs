@@ -7,17 +7,25 @@
 //! carries that message as a [`Directive`](crate::trial::Directive): what a
 //! planning agent does with each kind is documented in `docs/advisor.md`.
 
+mod beeps_ignored;
 mod critical_waiting;
+mod late_evacuation;
 mod left_behind;
 mod marker_unacted;
+mod projection;
 mod rubble_blocking;
 mod trapped;
+mod unanswered_help;
 
+pub use beeps_ignored::BeepsIgnored;
 pub use critical_waiting::CriticalWaiting;
+pub use late_evacuation::LateEvacuation;
 pub use left_behind::LeftBehind;
 pub use marker_unacted::MarkerUnacted;
+pub use projection::ProjectionRule;
 pub use rubble_blocking::RubbleBlocking;
 pub use trapped::Trapped;
+pub use unanswered_help::UnansweredHelp;
 
 use super::{Projector, Rule};
 use crate::grid::{Dir, GridSim, VictimState};
@@ -27,14 +35,16 @@ use crate::role::Role;
 /// One of each rule, in the order the engine asks them (`projector`: the
 /// forecaster the projection rule reads; without one it stays quiet).
 pub fn all(projector: Option<Box<dyn Projector>>) -> Vec<Box<dyn Rule>> {
-    // No rule reads the forecaster yet (the projection rule will).
-    drop(projector);
     vec![
         Box::new(CriticalWaiting::default()),
         Box::new(LeftBehind::default()),
         Box::new(RubbleBlocking::default()),
         Box::new(Trapped::default()),
         Box::new(MarkerUnacted::default()),
+        Box::new(UnansweredHelp::default()),
+        Box::new(BeepsIgnored::default()),
+        Box::new(LateEvacuation::default()),
+        Box::new(ProjectionRule::new(projector)),
     ]
 }
 
