@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 use usar_core::advisor::{
-    AdvisorMode, Engine, GATE_INPUTS, InterventionType, Limits, Projection, Projector,
+    AdvisorMode, Engine, GATE_INPUTS, Gate, InterventionType, Limits, Projection, Projector,
     counterfactual, gate_input,
 };
 use usar_core::agents::AgentParams;
@@ -37,9 +37,12 @@ use usar_core::seed::child_seed;
 use usar_core::stats::{MeanCi, mean_ci95};
 use usar_core::trial::{Advisor, Players, Trial, TrialConfig};
 use usar_forecast::Forecaster;
+use usar_forecast::gate::GateModel;
 
 /// The long-term forecaster the projection rule reads.
 pub const FORECAST_MODEL: &str = "static/models/forecast-long.onnx";
+/// The learned gate of the `on` condition.
+pub const GATE_MODEL: &str = "static/models/advisor-gate.onnx";
 
 #[derive(Subcommand, Debug)]
 pub enum AdvisorCommand {
@@ -57,34 +60,61 @@ pub struct AdvisorOpts {
     /// The forecaster the projection rule reads (ONNX, card beside it).
     #[arg(long, default_value = FORECAST_MODEL)]
     pub advisor_forecast: PathBuf,
+    /// The learned gate of the `on` condition (ONNX, card beside it).
+    #[arg(long, default_value = GATE_MODEL)]
+    pub advisor_model: PathBuf,
 }
 
 /// The models of the advisor, loaded once and shared by every episode.
 #[derive(Clone, Debug)]
 pub struct Advisors {
-    forecaster: Option<Arc<Forecaster>>,
+    forecaster: Arc<Forecaster>,
+    gate: Option<Arc<GateModel>>,
 }
 
 impl Advisors {
-    pub fn load(opts: &AdvisorOpts) -> Result<Advisors> {
+    /// Loads the forecaster, and the gate when one of `modes` needs it.
+    pub fn load(opts: &AdvisorOpts, modes: &[AdvisorMode]) -> Result<Advisors> {
         let forecaster = Forecaster::from_path(&opts.advisor_forecast)
             .with_context(|| format!("loading {}", opts.advisor_forecast.display()))?;
+        let gate = if modes.contains(&AdvisorMode::On) {
+            let g = GateModel::from_path(&opts.advisor_model)
+                .with_context(|| format!("loading {}", opts.advisor_model.display()))?;
+            Some(Arc::new(g))
+        } else {
+            None
+        };
         Ok(Advisors {
-            forecaster: Some(Arc::new(forecaster)),
+            forecaster: Arc::new(forecaster),
+            gate,
         })
     }
 
     /// The advisor of `mode` (`None` for off).
     pub fn engine(&self, mode: AdvisorMode) -> Result<Option<Engine>> {
-        let projector = self
-            .forecaster
-            .clone()
-            .map(|f| Box::new(SharedForecaster(f)) as Box<dyn Projector>);
+        let projector = Box::new(SharedForecaster(self.forecaster.clone()));
+        let rules = Engine::with_all_rules(Some(projector));
         Ok(match mode {
             AdvisorMode::Off => None,
-            AdvisorMode::Rules => Some(Engine::with_all_rules(projector)),
-            AdvisorMode::On => bail!("the learned gate is not available in this build"),
+            AdvisorMode::Rules => Some(rules),
+            AdvisorMode::On => {
+                let gate = self
+                    .gate
+                    .clone()
+                    .context("the `on` condition needs the gate model (not loaded)")?;
+                Some(rules.gated(Box::new(SharedGate(gate))))
+            }
         })
+    }
+}
+
+/// The shipped gate, shared by every episode's engine.
+#[derive(Debug)]
+struct SharedGate(Arc<GateModel>);
+
+impl Gate for SharedGate {
+    fn expected_gain(&mut self, input: &[f32; GATE_INPUTS]) -> Result<f32, String> {
+        self.0.expected_gain(input).map_err(|e| e.to_string())
     }
 }
 
@@ -179,7 +209,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 20_000)]
     pub seed: u64,
     /// Conditions, comma-separated (off, rules, on).
-    #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules")]
+    #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules,on")]
     pub conditions: Vec<AdvisorMode>,
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
@@ -274,7 +304,7 @@ fn data(args: &DataArgs) -> Result<()> {
         .iter()
         .map(|m| mission_config(m, args.mission_steps))
         .collect::<Result<_>>()?;
-    let advisors = Advisors::load(&args.advisor)?;
+    let advisors = Advisors::load(&args.advisor, &[AdvisorMode::Rules])?;
     let started = Instant::now();
     let n = configs.len() * args.episodes;
     let episode_seed = |m: usize, k: usize| args.seed + 1000 * m as u64 + k as u64;
@@ -431,10 +461,7 @@ fn eval(args: &EvalArgs) -> Result<()> {
         bail!("--episodes and --jobs must be at least 1");
     }
     let params = read_params(args.params.as_deref())?;
-    let advisors = Advisors::load(&args.advisor)?;
-    for &c in &args.conditions {
-        advisors.engine(c)?;
-    }
+    let advisors = Advisors::load(&args.advisor, &args.conditions)?;
     let mut rows = Vec::new();
     for mission in &args.missions {
         let config = mission_config(mission, args.mission_steps)?;

@@ -207,7 +207,7 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     let every = args.features.as_ref().map(|_| args.every);
     let advisors = match args.advisor {
         AdvisorMode::Off => None,
-        _ => Some(Advisors::load(&args.advisor_models)?),
+        mode => Some(Advisors::load(&args.advisor_models, &[mode])?),
     };
     let started = Instant::now();
     let results = parallel(args.episodes, args.jobs, |k| {
