@@ -1,7 +1,9 @@
 //! Lists the shipped models for the tests: every `static/models/NAME.json`
 //! with `NAME.onnx` and `NAME.golden.json` beside it becomes an entry of
 //! `$OUT_DIR/shipped_models.rs` (embedded with `include_bytes!`, so the wasm
-//! tests have them too). No models yet: an empty list.
+//! tests have them too): in `SHIPPED_GATES` when its card's `kind` is
+//! `"gate"` (the advisor's gate), in `SHIPPED_MODELS` (forecasters)
+//! otherwise.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -9,7 +11,7 @@ use std::path::Path;
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../static/models");
     println!("cargo:rerun-if-changed={}", dir.display());
-    let mut names = Vec::new();
+    let (mut models, mut gates) = (Vec::new(), Vec::new());
     if let Ok(entries) = std::fs::read_dir(&dir) {
         for entry in entries.flatten() {
             let path = entry.path();
@@ -28,32 +30,52 @@ fn main() {
                 for p in [&path, &onnx, &golden] {
                     println!("cargo:rerun-if-changed={}", p.display());
                 }
-                names.push(name.to_string());
+                // A card that does not parse is listed as a forecaster, whose
+                // test then reports what is wrong with it.
+                let kind = std::fs::read_to_string(&path)
+                    .ok()
+                    .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                    .and_then(|v| v["kind"].as_str().map(str::to_string));
+                if kind.as_deref() == Some("gate") {
+                    gates.push(name.to_string());
+                } else {
+                    models.push(name.to_string());
+                }
             }
         }
     }
-    names.sort();
-    let mut out = String::from(
-        "/// (name, ONNX bytes, card text, golden text) of each shipped model.\n\
-         pub const SHIPPED_MODELS: &[(&str, &[u8], &str, &str)] = &[\n",
-    );
-    for name in &names {
-        let p = |suffix: &str| {
-            format!(
-                "{:?}",
-                dir.join(format!("{name}{suffix}")).display().to_string()
-            )
-        };
+    models.sort();
+    gates.sort();
+    let mut out = String::new();
+    for (konst, what, names) in [
+        ("SHIPPED_MODELS", "forecasting model", &models),
+        ("SHIPPED_GATES", "advisor gate", &gates),
+    ] {
         writeln!(
             out,
-            "    ({name:?}, include_bytes!({}), include_str!({}), include_str!({})),",
-            p(".onnx"),
-            p(".json"),
-            p(".golden.json")
+            "/// (name, ONNX bytes, card text, golden text) of each shipped {what}.\n\
+             #[allow(dead_code)]\n\
+             pub const {konst}: &[(&str, &[u8], &str, &str)] = &["
         )
         .unwrap();
+        for name in names {
+            let p = |suffix: &str| {
+                format!(
+                    "{:?}",
+                    dir.join(format!("{name}{suffix}")).display().to_string()
+                )
+            };
+            writeln!(
+                out,
+                "    ({name:?}, include_bytes!({}), include_str!({}), include_str!({})),",
+                p(".onnx"),
+                p(".json"),
+                p(".golden.json")
+            )
+            .unwrap();
+        }
+        out.push_str("];\n");
     }
-    out.push_str("];\n");
     let dest = Path::new(&std::env::var("OUT_DIR").unwrap()).join("shipped_models.rs");
     std::fs::write(dest, out).unwrap();
 }

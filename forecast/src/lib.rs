@@ -9,15 +9,23 @@
 //! Forecasts advise; they never reach the simulation. Nothing in this crate
 //! takes or returns simulator state: only feature rows in, numbers out.
 //!
+//! A [`GateModel`] is the advisor's learned gate: from a candidate
+//! intervention's input (`usar_core::advisor::gate_input`) to the expected
+//! change of the final score if it is delivered. It implements
+//! `usar_core::advisor::Gate`, which is how the advisor engine uses it.
+//!
 //! On wasm32 the crate is also the browser's second wasm module
 //! (`static/forecast`, built by `scripts/build-web.sh`), exporting
-//! [`wasm::WasmForecaster`].
+//! [`wasm::WasmForecaster`] and [`wasm::WasmGate`].
 
 mod card;
+mod gate;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
 pub use card::{Kind, ModelCard, TensorSpec};
+pub use gate::{CardDim, GATE_KIND, GateCard, GateModel, GateTensor, gate_input_names};
+pub use usar_core::advisor::GATE_INPUTS;
 
 use std::fmt;
 use std::sync::Arc;
@@ -79,6 +87,9 @@ pub enum ForecastError {
     /// A flat row buffer whose length is not a multiple of the row width.
     #[error("{len} values do not make whole rows of {width}")]
     RaggedRows { len: usize, width: usize },
+    /// A gate input of the wrong length.
+    #[error("{len} input values given, the gate takes {expected}")]
+    InputLength { len: usize, expected: usize },
     /// A NaN or infinity in the input.
     #[error("row {row}, column {col} is not finite ({value})")]
     NonFinite { row: usize, col: usize, value: f32 },
@@ -96,6 +107,19 @@ fn model_err(e: impl fmt::Display) -> ForecastError {
 
 fn run_err(e: impl fmt::Display) -> ForecastError {
     ForecastError::Run(format!("{e:#}"))
+}
+
+/// The bytes of `NAME.onnx` and the text of its card `NAME.json` beside it.
+#[cfg(not(target_arch = "wasm32"))]
+fn read_model_and_card(onnx: &std::path::Path) -> Result<(Vec<u8>, String), ForecastError> {
+    let read_err = |path: &std::path::Path, e: std::io::Error| ForecastError::Read {
+        path: path.display().to_string(),
+        error: e.to_string(),
+    };
+    let card_path = onnx.with_extension("json");
+    let bytes = std::fs::read(onnx).map_err(|e| read_err(onnx, e))?;
+    let card = std::fs::read_to_string(&card_path).map_err(|e| read_err(&card_path, e))?;
+    Ok((bytes, card))
 }
 
 /// One forecasting model, parsed, checked against its card and optimized.
@@ -150,13 +174,7 @@ impl Forecaster {
     /// ends; the page fetches both and calls [`Forecaster::from_bytes`]).
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_path(onnx: &std::path::Path) -> Result<Forecaster, ForecastError> {
-        let read_err = |path: &std::path::Path, e: std::io::Error| ForecastError::Read {
-            path: path.display().to_string(),
-            error: e.to_string(),
-        };
-        let card_path = onnx.with_extension("json");
-        let bytes = std::fs::read(onnx).map_err(|e| read_err(onnx, e))?;
-        let card = std::fs::read_to_string(&card_path).map_err(|e| read_err(&card_path, e))?;
+        let (bytes, card) = read_model_and_card(onnx)?;
         Forecaster::from_bytes(&bytes, &card)
     }
 

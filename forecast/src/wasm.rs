@@ -1,8 +1,8 @@
 //! The browser's bindings (wasm32 only): [`WasmForecaster`] wraps a
 //! [`Forecaster`] for JavaScript, which passes rows as one flat
-//! `Float32Array`.
+//! `Float32Array`, and [`WasmGate`] wraps the advisor's [`GateModel`].
 
-use crate::Forecaster;
+use crate::{Forecaster, GateModel};
 use wasm_bindgen::prelude::*;
 
 /// A loaded model, for the page.
@@ -45,5 +45,38 @@ impl WasmForecaster {
             crate::Kind::Short => "short",
         }
         .to_string()
+    }
+}
+
+/// The advisor's gate, for the page: `new WasmGate(onnxBytes, cardText)`,
+/// then `expectedGain(Float32Array of 30)` per candidate.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WasmGate {
+    inner: GateModel,
+}
+
+#[wasm_bindgen]
+impl WasmGate {
+    /// Loads and optimizes the gate from its ONNX bytes and card text; a card
+    /// for other inputs (count, names, feature version) is refused.
+    #[wasm_bindgen(constructor)]
+    pub fn new(model: &[u8], card: &str) -> Result<WasmGate, JsError> {
+        Ok(WasmGate {
+            inner: GateModel::from_bytes(model, card)?,
+        })
+    }
+
+    /// The expected change of the final M1 (points) if the candidate whose
+    /// `gate_input` is `x` (30 values) is delivered; any other length is an
+    /// error.
+    #[wasm_bindgen(js_name = expectedGain)]
+    pub fn expected_gain(&self, x: &[f32]) -> Result<f32, JsError> {
+        Ok(self.inner.expected_gain_flat(x)?)
+    }
+
+    /// The model card's JSON text.
+    pub fn card_json(&self) -> String {
+        self.inner.card_json().to_string()
     }
 }

@@ -1,11 +1,13 @@
 //! Load time and the latency of one forecast over a full mission (90
-//! windows), printed for the fixture and every shipped model: natively with
+//! windows), printed for the fixture and every shipped model, and of one
+//! advisor gate decision (one candidate) for the gate fixture and every
+//! shipped gate: natively with
 //! `cargo test -p usar-forecast --release --test latency -- --nocapture`, in
 //! headless Chromium with `wasm-pack test --headless --chrome --release
 //! forecast --test latency` (the figure the 10 ms budget is about). It only
 //! reports; the page measures its own figure in `#perf`.
 
-use usar_forecast::{Forecaster, N_FEATURES, WINDOWS};
+use usar_forecast::{Forecaster, GATE_INPUTS, GateModel, N_FEATURES, WINDOWS};
 
 #[cfg(target_arch = "wasm32")]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
@@ -56,6 +58,41 @@ fn measure(name: &str, onnx: &[u8], card: &str) {
         ms[ms.len() * 95 / 100],
         ms.len()
     );
+}
+
+fn measure_gate(name: &str, onnx: &[u8], card: &str) {
+    let start = now_ms();
+    let g = GateModel::from_bytes(onnx, card).unwrap();
+    let load = now_ms() - start;
+    let x: [f32; GATE_INPUTS] = std::array::from_fn(|c| c as f32 * 0.1);
+    g.expected_gain(&x).unwrap();
+    let mut ms: Vec<f64> = (0..200)
+        .map(|_| {
+            let t = now_ms();
+            std::hint::black_box(g.expected_gain(&x).unwrap());
+            now_ms() - t
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    report!(
+        "gate latency {name}: load + optimize {load:.1} ms; one candidate median {:.4} ms, p95 {:.4} ms ({} runs)",
+        ms[ms.len() / 2],
+        ms[ms.len() * 95 / 100],
+        ms.len()
+    );
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn gate_latency() {
+    measure_gate(
+        "gate-fixture",
+        include_bytes!("fixtures/gate-fixture.onnx"),
+        include_str!("fixtures/gate-fixture.json"),
+    );
+    for (name, onnx, card, _) in SHIPPED_GATES {
+        measure_gate(name, onnx, card);
+    }
 }
 
 #[test]
