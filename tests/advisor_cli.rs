@@ -43,9 +43,10 @@ fn data_holds_the_gate_inputs_and_the_measured_gains() {
         npz.to_str().unwrap(),
     ]);
     ok(&out);
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("gate.manifest.json")).unwrap())
-            .unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("gate.manifest.json")).unwrap(),
+    )
+    .unwrap();
     let mut r = NpzReader::new(std::fs::File::open(&npz).unwrap()).unwrap();
     let x: Array2<f32> = r.by_name("x").unwrap();
     let gain: Array1<f32> = r.by_name("gain").unwrap();
@@ -54,7 +55,10 @@ fn data_holds_the_gate_inputs_and_the_measured_gains() {
     let n = x.nrows();
     assert!(n > 0);
     assert_eq!(manifest["samples"], n);
-    assert_eq!(x.ncols(), manifest["gate_inputs"].as_u64().unwrap() as usize);
+    assert_eq!(
+        x.ncols(),
+        manifest["gate_inputs"].as_u64().unwrap() as usize
+    );
     assert_eq!(x.ncols(), manifest["input_names"].as_array().unwrap().len());
     assert_eq!((gain.len(), seeds.dim()), (n, (n, 2)));
     for i in 0..n {

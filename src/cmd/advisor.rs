@@ -36,8 +36,7 @@ use usar_core::role::Role;
 use usar_core::seed::child_seed;
 use usar_core::stats::{MeanCi, mean_ci95};
 use usar_core::trial::{Advisor, Players, Trial, TrialConfig};
-use usar_forecast::Forecaster;
-use usar_forecast::gate::GateModel;
+use usar_forecast::{Forecaster, GateModel};
 
 /// The long-term forecaster the projection rule reads.
 pub const FORECAST_MODEL: &str = "static/models/forecast-long.onnx";
