@@ -13,7 +13,9 @@
 //! 2. a candidate to someone who was advised in the last
 //!    [`Limits::receiver_gap_steps`] is held back (rate limit);
 //! 3. with a [`Gate`] (the learned model), a candidate whose expected M1
-//!    gain is not above [`Limits::min_gain`] is held back;
+//!    gain is not above [`Limits::min_gain`] is held back, and so is every
+//!    candidate while the gate is not ready ([`Gate::ready`]: a page whose
+//!    model has not loaded);
 //! 4. the rest are delivered.
 //!
 //! Delivered and held-back candidates are both returned as
@@ -29,6 +31,8 @@
 //! inference runtime of its own.
 
 pub mod rules;
+#[cfg(test)]
+mod tests;
 
 use crate::features::{FeatureRow, N_FEATURES};
 use crate::grid::{HZ, N_AGENTS, Phase};
@@ -147,6 +151,13 @@ pub fn gate_input(row: &FeatureRow, kind: InterventionType, role: Role) -> [f32;
 /// score (M1 points; positive helps).
 pub trait Gate: std::fmt::Debug + Send {
     fn expected_gain(&mut self, input: &[f32; GATE_INPUTS]) -> Result<f32, String>;
+
+    /// `Err(reason)` while the gate cannot judge at all (a page whose model
+    /// has not loaded yet): every candidate is held back with `reason` as it
+    /// stands, not reported as a failure of the model.
+    fn ready(&self) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// A score projection for the rest of the mission.
@@ -274,6 +285,9 @@ impl Engine {
             ));
         }
         let gate = self.gate.as_mut()?;
+        if let Err(why) = gate.ready() {
+            return Some(why);
+        }
         let Some(row) = ctx.features else {
             return Some("no features yet".to_string());
         };
