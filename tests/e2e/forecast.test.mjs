@@ -53,7 +53,8 @@ test('solo: a projected final score with its band, loaded after the first frame'
 
 test('solo with &forecast=off: no projection and no model is fetched', async () => {
   const requested = [];
-  const page = await openPage('index.html?mode=solo&mission=saturn-a&seed=3&speed=40&forecast=off');
+  // Without the learned advisor gate (`&advisor=on`, the default), which the same module runs.
+  const page = await openPage('index.html?mode=solo&mission=saturn-a&seed=3&speed=40&forecast=off&advisor=rules');
   page.on('request', (r) => requested.push(r.url()));
   await page.waitForFunction(() => document.querySelector('#status').dataset.phase === 'mission', null, { timeout: 30000 });
   await page.waitForFunction(() => Number(document.querySelector('#status').dataset.step) > 480 + 200, null, { timeout: 30000 });

@@ -88,7 +88,11 @@ pub const EVENT_PANEL: &str = "event-panel";
 pub const EVENT_TICKER: &str = "event-ticker";
 pub const GRAPH_PANEL: &str = "graph-panel";
 pub const GRAPH_ACTIONS: &str = "graph-actions";
+/// The advisor panel (`data-mode`: off, rules, on; `data-gate`: off,
+/// waiting, loading, ready, failed, and `data-gate-error`).
 pub const ADVISOR_PANEL: &str = "advisor-panel";
+/// The advisor's lines: interventions (class `intervention`, `data-type`,
+/// `data-time`) and teammates' requests to the participant.
 pub const ADVISOR_LOG: &str = "advisor-log";
 pub const CHAT_PANEL: &str = "chat-panel";
 pub const CHAT_LOG: &str = "chat-log";
@@ -320,19 +324,33 @@ pub fn chat_line(from: &str, text: &str) {
 
 /// Appends a line to the advisor panel.
 pub fn advisor_line(text: &str) {
-    let (Some(log), d) = (el(ADVISOR_LOG), doc()) else {
-        return;
-    };
-    if let Ok(li) = d.create_element("li") {
-        li.set_text_content(Some(text));
-        let _ = log.append_child(&li);
-        while log.child_element_count() > 30 {
-            if let Some(f) = log.first_element_child() {
-                f.remove();
-            }
-        }
-        log.set_scroll_top(log.scroll_height());
+    append_advisor(text);
+}
+
+/// Appends an advisor's intervention to the advisor panel: the mission time
+/// (`timer`, the countdown) and `content`, as a line of class
+/// `intervention` with `data-type` (its kind) and `data-time`.
+pub fn intervention_line(timer: &str, kind: &str, content: &str) {
+    if let Some(li) = append_advisor(&format!("[{timer}] {content}")) {
+        let _ = li.set_attribute("class", "intervention");
+        let _ = li.set_attribute("data-type", kind);
+        let _ = li.set_attribute("data-time", timer);
     }
+}
+
+/// Appends a line to the advisor panel, keeping its last 30.
+fn append_advisor(text: &str) -> Option<Element> {
+    let log = el(ADVISOR_LOG)?;
+    let li = doc().create_element("li").ok()?;
+    li.set_text_content(Some(text));
+    let _ = log.append_child(&li);
+    while log.child_element_count() > 30 {
+        if let Some(f) = log.first_element_child() {
+            f.remove();
+        }
+    }
+    log.set_scroll_top(log.scroll_height());
+    Some(li)
 }
 
 /// Offers `text` as a file download named `name`.

@@ -8,8 +8,10 @@
 //! the page plays on without a projection. A page feeds the window-end
 //! feature rows of the mission so far (`Trial::feature_windows`, or a
 //! replay's) to [`Forecast::update`], which runs the model once per new
-//! window. The forecast is an advisor's output: it reaches the HUD only, and
-//! nothing flows back into the trial. `&forecast=off` turns it off.
+//! window. The forecast is an advisor's output: it reaches the HUD and, in
+//! solo mode, the advisor's projection rule (the latest projection shown is
+//! published in an [`advisor::ProjectionSlot`](crate::advisor::ProjectionSlot)),
+//! and nothing flows back into the simulation. `&forecast=off` turns it off.
 //!
 //! [`Projection`] (what is shown) is pure, so it is tested natively.
 
@@ -60,6 +62,7 @@ pub use browser::Forecast;
 #[cfg(target_arch = "wasm32")]
 mod browser {
     use super::{Projection, flatten};
+    use crate::advisor::ProjectionSlot;
     use crate::dom::{self, FORECAST, FORECAST_M1, PERF};
     use std::cell::RefCell;
     use std::rc::Rc;
@@ -85,6 +88,8 @@ mod browser {
         /// Windows already forecast.
         done: usize,
         shown: Option<Projection>,
+        /// Where the advisor reads the latest projection (solo mode).
+        published: Option<ProjectionSlot>,
     }
 
     impl std::fmt::Debug for Forecast {
@@ -112,7 +117,14 @@ mod browser {
                 model: Rc::new(RefCell::new(Model::Idle)),
                 done: 0,
                 shown: None,
+                published: None,
             }
+        }
+
+        /// Publishes every projection shown in `slot` too (for the
+        /// advisor's projection rule).
+        pub fn publish_to(&mut self, slot: ProjectionSlot) {
+            self.published = Some(slot);
         }
 
         /// The page drew a frame: the first one starts loading the model.
@@ -170,6 +182,14 @@ mod browser {
                     dom::set_attr(FORECAST, "data-high", &p.high.to_string());
                     dom::set_attr(FORECAST, "data-window", &w.to_string());
                     dom::show(FORECAST, true);
+                    if let Some(slot) = &self.published {
+                        let shown = usar_core::advisor::Projection {
+                            score: p.m1 as f32,
+                            low: p.low as f32,
+                            high: p.high as f32,
+                        };
+                        slot.publish(windows.len(), shown);
+                    }
                     self.shown = Some(p);
                 }
                 Err(e) => {
@@ -184,6 +204,9 @@ mod browser {
         pub fn reset(&mut self) {
             self.done = 0;
             self.shown = None;
+            if let Some(slot) = &self.published {
+                slot.clear();
+            }
             dom::show(FORECAST, false);
         }
     }

@@ -16,6 +16,8 @@
 //! 3. Drawing and page helpers: `gfx` (wgpu on the canvas, context loss),
 //!    `render`, `gpu`, `scene`, `graph_scene`, `camera`, `hud`; `forecast`
 //!    (the HUD's projected score, from the model the second wasm module runs);
+//!    `advisor` (solo mode's advisor engine, and the slots through which it
+//!    reads the learned gate and the forecast as they load);
 //!    `keys` (key
 //!    map) and `session` (collects the session log a trial writes). They know
 //!    nothing of the shell or pages.
@@ -23,6 +25,7 @@
 //!    nothing from the crate.
 //!
 //! The pure modules (`camera`, `scene`, `graph_scene`, `hud`, `keys`, `forecast`'s projection,
+//! `advisor`'s slots,
 //! `session`, `shell`'s clock and parameters) also build natively, so their
 //! unit tests run without a browser.
 //!
@@ -34,6 +37,7 @@
 //! never from the simulator, so a page fed frames by a server can share the
 //! drawing code. Only the spectator's page (watch) reads `Trial::sim`.
 
+pub mod advisor;
 pub mod camera;
 pub mod forecast;
 pub mod graph_scene;

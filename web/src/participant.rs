@@ -238,8 +238,10 @@ pub fn show_messages(f: &PlayerFrame, me: &str, skip_own: bool, name_of: impl Fn
             dom::advisor_line(&format!("{from} asks you: {}", line.text));
         }
     }
+    // A frame carries only the interventions given to this participant:
+    // what an advisor held back reaches the log, never a frame.
     for i in &f.interventions {
-        dom::advisor_line(&i.content);
+        dom::intervention_line(&i.mission_timer, &i.kind, &i.content);
     }
 }
 

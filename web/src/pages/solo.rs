@@ -10,7 +10,15 @@
 //! taken from the catalog at set-up; the page never reads the simulator. It
 //! draws through [`Participant`], as the hosted play page does with frames
 //! from a server.
+//!
+//! `&advisor=on|off|rules` (default `on`) adds the advisor engine to the
+//! trial ([`crate::advisor`]): its interventions reach the participant
+//! through their frames (the advisor panel, with the mission time) and the
+//! AI teammates through the message board, and both the interventions and
+//! the candidates it held back are in the downloaded log. A value naming no
+//! condition stops the page with an error before anything starts.
 
+use crate::advisor::{self, GateSlot, PageAdvisor, ProjectionSlot};
 use crate::dom::{self, AI_NOTE, CHAT_INPUT, DOWNLOAD_LOG, MISSION, ROLE};
 use crate::forecast::Forecast;
 use crate::gfx::Gfx;
@@ -47,6 +55,8 @@ struct Solo {
     forecast: Forecast,
     /// The mission's highest possible score (public: the victims' count).
     max_score: u32,
+    /// Which advisor runs, and the loading of its learned gate.
+    advisor: PageAdvisor,
 }
 
 impl Solo {
@@ -124,6 +134,7 @@ impl Page for Solo {
         let drew = self.view.draw(&self.frame, &mut self.gfx, t);
         if drew {
             self.forecast.drawn();
+            self.advisor.drawn();
         }
         drew
     }
@@ -134,6 +145,7 @@ pub fn start(p: Params) {
 }
 
 async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
+    let mode = p.advisor.clone()?;
     let mut config = GridConfig {
         mission: p.mission.clone(),
         ..Default::default()
@@ -154,6 +166,13 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     let log = session::log_spec("web", &p.mission, p.seed, dom::unix_ms());
     let mut trial = Trial::new(TrialConfig::new(config, p.seed, seats).logged(log))
         .map_err(|e| e.to_string())?;
+    // The advisor reads the learned gate and the HUD's forecast through
+    // slots the page fills as they load.
+    let gate = GateSlot::new();
+    let projection = p.forecast.then(ProjectionSlot::new);
+    if let Some(engine) = advisor::engine(mode, &gate, projection.as_ref()) {
+        trial.add_advisor(Box::new(engine));
+    }
     dom::set_text(ROLE, p.role.name());
     dom::set_attr(ROLE, "data-role", p.role.name());
     dom::set_text(MISSION, &plan.mission_name);
@@ -180,6 +199,10 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         })
         .collect();
     let frame = trial.frame(ME).map_err(|e| e.to_string())?;
+    let mut forecast = Forecast::new(p.forecast);
+    if let Some(slot) = projection {
+        forecast.publish_to(slot);
+    }
     let mut game = Solo {
         trial,
         frame,
@@ -189,8 +212,9 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
         session,
         gfx,
-        forecast: Forecast::new(p.forecast),
+        forecast,
         max_score,
+        advisor: PageAdvisor::new(mode, gate),
     };
     game.observe();
     game.refresh();

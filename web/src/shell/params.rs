@@ -1,5 +1,6 @@
 //! The page parameters from the URL query (`?mode=solo&mission=…&role=…`).
 
+use usar_core::advisor::AdvisorMode;
 use usar_core::protocol::TeamOptions;
 use usar_core::role::Role;
 
@@ -35,11 +36,15 @@ pub struct Params {
     /// The projected final score on the HUD (`forecast=off` hides it and
     /// loads no model).
     pub forecast: bool,
+    /// Solo mode's advisor (`advisor=on|off|rules`, `on` without one); a
+    /// value that names none is kept as the error to show, so the page
+    /// never runs another condition than the one asked for.
+    pub advisor: Result<AdvisorMode, String>,
 }
 
 impl Params {
     /// The query keys read by [`Params::from_pairs`].
-    pub const KEYS: [&'static str; 14] = [
+    pub const KEYS: [&'static str; 15] = [
         "mode",
         "mission",
         "role",
@@ -54,10 +59,12 @@ impl Params {
         "mission_steps",
         "protocol",
         "forecast",
+        "advisor",
     ];
 
     /// Parses `key=value` pairs (already URL-decoded); unknown keys are ignored,
-    /// bad values fall back to the defaults.
+    /// bad values fall back to the defaults, except a bad `advisor` (a study
+    /// condition), which is an error the page shows.
     pub fn from_pairs<'a>(pairs: impl IntoIterator<Item = (&'a str, &'a str)>) -> Params {
         let mut p = Params {
             mode: String::new(),
@@ -74,6 +81,7 @@ impl Params {
             options: TeamOptions::default(),
             protocol: None,
             forecast: true,
+            advisor: Ok(AdvisorMode::default()),
         };
         let text = |v: &str| Some(v.trim().to_string()).filter(|v| !v.is_empty());
         for (k, v) in pairs {
@@ -115,6 +123,7 @@ impl Params {
                 "mission_steps" => p.options.mission_steps = v.parse().ok().filter(|&s| s > 0),
                 "protocol" => p.protocol = v.parse().ok(),
                 "forecast" => p.forecast = !matches!(v, "off" | "0" | "false" | "no"),
+                "advisor" => p.advisor = AdvisorMode::parse(v.trim()),
                 _ => {}
             }
         }
@@ -148,6 +157,30 @@ mod tests {
         assert!(p.forecast && d.forecast, "the projection is on by default");
         assert!(!Params::from_pairs([("forecast", "off")]).forecast);
         assert!(Params::from_pairs([("forecast", "on")]).forecast);
+    }
+
+    /// The advisor is on unless the URL says otherwise, and a value that
+    /// names no condition is an error, not a silent default.
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
+    fn advisor_param() {
+        let mode = |v: &str| Params::from_pairs([("mode", "solo"), ("advisor", v)]).advisor;
+        assert_eq!(
+            Params::from_pairs([("mode", "solo")]).advisor,
+            Ok(AdvisorMode::On)
+        );
+        assert_eq!(mode("off"), Ok(AdvisorMode::Off));
+        assert_eq!(mode("rules"), Ok(AdvisorMode::Rules));
+        assert_eq!(mode("on"), Ok(AdvisorMode::On));
+        let bad = mode("maybe").unwrap_err();
+        assert!(
+            bad.contains("on, off or rules") && bad.contains("maybe"),
+            "{bad}"
+        );
+        // The other parameters are read as usual.
+        let p = Params::from_pairs([("advisor", "x"), ("seed", "9"), ("role", "engineer")]);
+        assert!(p.advisor.is_err());
+        assert_eq!((p.seed, p.role), (9, Role::Engineer));
     }
 
     /// Hosted play takes only the team options the URL names, so a joining
