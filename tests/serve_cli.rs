@@ -141,3 +141,31 @@ fn a_killed_server_leaves_a_log_that_replays_and_closes_it_on_restart() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `--advisor` takes rules or off; `on` (the learned gate, which the server
+/// cannot run yet) and values naming no condition are refused before the
+/// server starts, saying why.
+#[test]
+fn serve_refuses_an_advisor_it_cannot_run() {
+    let dir = tempfile::tempdir().unwrap();
+    for (value, why) in [
+        ("on", "use rules or off"),
+        ("maybe", "advisor must be on, off or rules"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_usar"))
+            .args([
+                "serve",
+                "--addr",
+                "127.0.0.1:0",
+                "--advisor",
+                value,
+                "--data",
+            ])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "--advisor {value} started");
+        assert!(err.contains(why), "--advisor {value}: {err}");
+    }
+}

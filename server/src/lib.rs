@@ -47,6 +47,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::mpsc;
 use tower_http::services::ServeDir;
+use usar_core::advisor::AdvisorMode;
 use usar_core::protocol::{ErrorCode, MAX_MESSAGE_BYTES, TeamOptions};
 
 pub use stats::{Snapshot, Stats};
@@ -80,6 +81,9 @@ pub struct Config {
     /// This instance's name, the prefix of its session ids, so a proxy in
     /// front of several instances can route a spectator by session id.
     pub instance: Option<String>,
+    /// The advisor every session runs: `Rules` (the default) or `Off`. The
+    /// server has no native learned gate yet, so `On` is refused at start.
+    pub advisor: AdvisorMode,
 }
 
 impl Config {
@@ -96,6 +100,7 @@ impl Config {
             verbose: false,
             replay_log: None,
             instance: None,
+            advisor: AdvisorMode::Rules,
         }
     }
 }
@@ -166,6 +171,11 @@ pub async fn start(config: Config) -> Result<Running> {
             "an instance name is 1 to 32 letters, digits or '-'"
         );
     }
+    anyhow::ensure!(
+        config.advisor != AdvisorMode::On,
+        "advisor on needs the learned gate model, which the server cannot run yet; \
+         use rules or off"
+    );
     let now = unix_ms();
     let (store, recovered) = store::Store::open(&config.data, now)?;
     let listener = tokio::net::TcpListener::bind(config.addr)

@@ -11,6 +11,10 @@
 //! Inputs are tagged with the step of the frame they were made on; each
 //! tick takes the oldest queued input of every person; one made on an
 //! earlier frame than the last is applied now and logged as late.
+//!
+//! The trial runs the server's advisor (`usar serve --advisor`, rules by
+//! default): its interventions reach the receivers' frames and the log, and
+//! what it held back the log only.
 
 use crate::Shared;
 use crate::store::LogFile;
@@ -20,6 +24,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot};
 use tokio::time::{Interval, MissedTickBehavior};
+use usar_core::advisor::{AdvisorMode, Engine};
 use usar_core::catalog::Catalog;
 use usar_core::grid::layout::{OBJECT, STATE};
 use usar_core::grid::{AgentInput, GridConfig, N_AGENTS};
@@ -673,6 +678,15 @@ impl Session {
             Ok(t) => t,
             Err(e) => return self.fail(&format!("the trial cannot start: {e}")),
         };
+        // The advisor's interventions reach their receivers' frames and the
+        // log; the server runs no forecaster, so there is no projector.
+        match self.shared.config.advisor {
+            AdvisorMode::Off => {}
+            AdvisorMode::Rules => trial.add_advisor(Box::new(Engine::with_all_rules(None))),
+            AdvisorMode::On => {
+                return self.fail("the server cannot run the advisor's learned gate");
+            }
+        }
         let log = match self.shared.store.create(&self.handle.id) {
             Ok(l) => l,
             Err(e) => return self.fail(&format!("the session log cannot be written: {e:#}")),

@@ -3,7 +3,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 use usar_core::grid::{Action, AgentInput, MarkerCommand, MarkerKind, N_AGENTS};
-use usar_core::log::{Data, PlayerKind, Replayer, SeatReason, parse_log, replay};
+use usar_core::log::{Data, Message, PlayerKind, Replayer, SeatReason, parse_log, replay};
 use usar_core::protocol::{ClientMsg, ErrorCode, PROTOCOL_VERSION, ServerMsg, TeamOptions};
 use usar_core::role::Role;
 use usar_core::trial::PlayerFrame;
@@ -721,4 +721,84 @@ async fn quick_chat_is_offered_and_expanded() {
     };
     assert_eq!(heard, canonical);
     srv.abort();
+}
+
+/// Runs saturn-b, seed 3, without planning, for 200 steps, with one person
+/// in the engineer's seat who does nothing, on a server whose sessions run
+/// `advisor`; returns the engineer's frames and the session log.
+async fn idle_engineer(
+    advisor: usar_core::advisor::AdvisorMode,
+) -> (Vec<PlayerFrame>, Vec<Message>) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), dir.path().into());
+    config.advisor = advisor;
+    let srv = start(config).await.unwrap();
+    let o = TeamOptions {
+        mission: Some("saturn-b".into()),
+        seed: Some(3),
+        ..short(200, 20)
+    };
+    let (mut eng, _) = join(srv.addr, "ADV", Role::Engineer, &o).await;
+    eng.send(&ClientMsg::Start).await.unwrap();
+    let (_, _, frames) = play_out(&mut eng, |_| None).await;
+    let id = srv.sessions()[0].session.clone();
+    let log = parse_log(&std::fs::read_to_string(srv.log_path(&id)).unwrap()).unwrap();
+    replay(&log).unwrap();
+    srv.abort();
+    (frames, log)
+}
+
+/// Hosted sessions run the advisor's rules: on saturn-b, seed 3, the AI
+/// medic soon waits alone at a critical victim (step 115 with an idle
+/// engineer, found by running the trial natively), and the critical-waiting
+/// rule asks the engineer to come. The intervention is in the log and in
+/// the engineer's frames; with the advisor off there is none.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn hosted_sessions_run_the_advisor_and_its_interventions_reach_frames_and_log() {
+    use usar_core::advisor::AdvisorMode;
+    let (frames, log) = idle_engineer(AdvisorMode::Rules).await;
+    let given: Vec<_> = log
+        .iter()
+        .filter_map(|m| match &m.data {
+            Data::Intervention(i) => Some(i),
+            _ => None,
+        })
+        .collect();
+    assert!(!given.is_empty(), "no intervention in the log");
+    let to_engineer: Vec<_> = given
+        .iter()
+        .filter(|i| i.receivers.iter().any(|r| r == "engineer"))
+        .copied()
+        .collect();
+    assert!(
+        to_engineer.iter().any(|i| i.kind == "critical_waiting"),
+        "{given:?}"
+    );
+    assert!(
+        log.iter()
+            .filter(|m| matches!(m.data, Data::Intervention(_)))
+            .all(|m| m.msg.sub_type == "Intervention:Chat")
+    );
+    // Exactly those addressed to the engineer reached the engineer's frames.
+    let shown: Vec<_> = frames.iter().flat_map(|f| f.interventions.iter()).collect();
+    assert_eq!(shown, to_engineer, "the engineer's frames");
+
+    let (frames, log) = idle_engineer(AdvisorMode::Off).await;
+    assert!(
+        log.iter()
+            .all(|m| !matches!(m.data, Data::Intervention(_) | Data::Withheld(_))),
+        "an advisor spoke with --advisor off"
+    );
+    assert!(frames.iter().all(|f| f.interventions.is_empty()));
+}
+
+/// The learned gate does not run natively yet: a server asked for it does
+/// not start, rather than run another condition.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_server_refuses_the_advisor_it_cannot_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), dir.path().into());
+    config.advisor = usar_core::advisor::AdvisorMode::On;
+    let e = start(config).await.unwrap_err();
+    assert!(format!("{e:#}").contains("advisor on"), "{e:#}");
 }

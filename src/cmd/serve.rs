@@ -8,6 +8,7 @@ use clap::Args;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use usar_core::advisor::AdvisorMode;
 use usar_server::Config;
 
 #[derive(Args, Debug)]
@@ -36,6 +37,20 @@ pub struct ServeArgs {
     /// This instance's name, the prefix of its session ids (see docs/hosting.md).
     #[arg(long)]
     pub instance: Option<String>,
+    /// The advisor every hosted session runs: rules (every rule, within its
+    /// limits) or off. `on` (gated by the learned model) needs the model,
+    /// which the server cannot run yet.
+    #[arg(long, default_value = "rules", value_parser = parse_advisor)]
+    pub advisor: AdvisorMode,
+}
+
+fn parse_advisor(s: &str) -> Result<AdvisorMode, String> {
+    match AdvisorMode::parse(s)? {
+        AdvisorMode::On => {
+            Err("the server cannot run the learned gate yet (advisor on); use rules or off".into())
+        }
+        mode => Ok(mode),
+    }
 }
 
 pub fn run(args: &ServeArgs) -> Result<()> {
@@ -49,6 +64,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.max_speed = args.max_speed;
     config.spectate = args.spectate;
     config.instance.clone_from(&args.instance);
+    config.advisor = args.advisor;
     config.verbose = true;
     let page = if args.dir.join("index.html").is_file() {
         "index.html?mode=solo&mission=saturn-a&role=medic&seed=1"
