@@ -187,9 +187,20 @@ mod browser {
         }
     }
 
+    /// A JavaScript error in words (an `Error`'s message, not its stack).
+    fn words(e: &JsValue) -> String {
+        if let Some(s) = e.as_string() {
+            return s;
+        }
+        match e.dyn_ref::<js_sys::Error>() {
+            Some(err) => String::from(err.message()),
+            None => format!("{e:?}"),
+        }
+    }
+
     impl Gate for JsGate {
         fn expected_gain(&mut self, input: &[f32; GATE_INPUTS]) -> Result<f32, String> {
-            let words = |e: JsValue| e.as_string().unwrap_or_else(|| format!("{e:?}"));
+            let words = |e: JsValue| words(&e);
             let f = js_sys::Reflect::get(&self.0, &"expectedGain".into())
                 .map_err(words)?
                 .dyn_into::<js_sys::Function>()
@@ -242,7 +253,7 @@ mod browser {
                 match load().await {
                     Ok(g) => slot.fill(Box::new(JsGate(SendWrapper::new(g)))),
                     Err(e) => {
-                        let msg = e.as_string().unwrap_or_else(|| format!("{e:?}"));
+                        let msg = words(&e);
                         web_sys::console::warn_1(&format!("no advisor gate: {msg}").into());
                         dom::set_attr(ADVISOR_PANEL, "data-gate-error", &msg);
                         slot.failed(msg);
