@@ -188,3 +188,29 @@ fn bad_inputs_are_errors() {
         Err(ForecastError::RaggedRows { len: 19, .. })
     ));
 }
+
+/// `static/models/index.json`, which the page reads before fetching a model,
+/// lists exactly the shipped `.onnx` files.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn the_page_s_model_list_names_every_shipped_model() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../static/models");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("index.json")).unwrap()).unwrap();
+    let mut listed: Vec<String> = index["models"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap().to_string())
+        .collect();
+    let mut onnx: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            name.strip_suffix(".onnx").map(str::to_string)
+        })
+        .collect();
+    listed.sort();
+    onnx.sort();
+    assert_eq!(listed, onnx);
+}
