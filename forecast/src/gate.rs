@@ -9,7 +9,7 @@
 //! what this build's core computes, so a model never reads inputs laid out
 //! differently from the ones it was trained on.
 
-use crate::{ForecastError, model_err, run_err};
+use crate::{ForecastError, check_names, model_err, run_err};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
@@ -271,33 +271,7 @@ impl Gate for GateModel {
 /// The graph's one input and one output against the card, before the batch
 /// is fixed: names, element type, rank and width.
 fn check_io(model: &InferenceModel, card: &GateCard) -> Result<(), ForecastError> {
-    let inputs = model.input_outlets().map_err(model_err)?;
-    let outputs = model.output_outlets().map_err(model_err)?;
-    if inputs.len() != 1 || outputs.len() != 1 {
-        return Err(ForecastError::ModelMismatch {
-            what: "inputs and outputs",
-            found: format!("{} inputs, {} outputs", inputs.len(), outputs.len()),
-            card: "1 input, 1 output".to_string(),
-        });
-    }
-    let name = &model.node(inputs[0].node).name;
-    if *name != card.input.name {
-        return Err(ForecastError::ModelMismatch {
-            what: "input name",
-            found: format!("`{name}`"),
-            card: format!("`{}`", card.input.name),
-        });
-    }
-    let out_name = model
-        .outlet_label(outputs[0])
-        .unwrap_or(model.node(outputs[0].node).name.as_str());
-    if out_name != card.output.name {
-        return Err(ForecastError::ModelMismatch {
-            what: "output name",
-            found: format!("`{out_name}`"),
-            card: format!("`{}`", card.output.name),
-        });
-    }
+    check_names(model, &card.input.name, &card.output.name)?;
     let fact = model.input_fact(0).map_err(model_err)?;
     let rank = fact.shape.rank().concretize();
     let width = fact

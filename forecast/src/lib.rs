@@ -253,9 +253,13 @@ impl Forecaster {
     }
 }
 
-/// The ONNX graph's one input and one output against the card, before
-/// anything is overridden: names, element type and fixed shape.
-fn check_io(model: &InferenceModel, card: &ModelCard) -> Result<(), ForecastError> {
+/// The graph has one input and one output, named as its card says (every
+/// model the crate loads: forecasters and the gate).
+pub(crate) fn check_names(
+    model: &InferenceModel,
+    input: &str,
+    output: &str,
+) -> Result<(), ForecastError> {
     let inputs = model.input_outlets().map_err(model_err)?;
     let outputs = model.output_outlets().map_err(model_err)?;
     if inputs.len() != 1 || outputs.len() != 1 {
@@ -266,23 +270,30 @@ fn check_io(model: &InferenceModel, card: &ModelCard) -> Result<(), ForecastErro
         });
     }
     let name = &model.node(inputs[0].node).name;
-    if *name != card.input.name {
+    if name != input {
         return Err(ForecastError::ModelMismatch {
             what: "input name",
             found: format!("`{name}`"),
-            card: format!("`{}`", card.input.name),
+            card: format!("`{input}`"),
         });
     }
     let out_name = model
         .outlet_label(outputs[0])
         .unwrap_or(model.node(outputs[0].node).name.as_str());
-    if out_name != card.output.name {
+    if out_name != output {
         return Err(ForecastError::ModelMismatch {
             what: "output name",
             found: format!("`{out_name}`"),
-            card: format!("`{}`", card.output.name),
+            card: format!("`{output}`"),
         });
     }
+    Ok(())
+}
+
+/// The ONNX graph's one input and one output against the card, before
+/// anything is overridden: names, element type and fixed shape.
+fn check_io(model: &InferenceModel, card: &ModelCard) -> Result<(), ForecastError> {
+    check_names(model, &card.input.name, &card.output.name)?;
     let fact = model.input_fact(0).map_err(model_err)?;
     let shape = fact.shape.as_concrete_finite().map_err(model_err)?;
     let dtype = fact.datum_type.concretize();
