@@ -5,20 +5,23 @@
 #
 #   bash train/advisor/reproduce.sh            # from the repository root
 #
-# Environment: VENV (Python venv, created when missing), CARGO_TARGET_DIR
-# (where the CLI is built), DATA (default data/advisor).
+# Environment: JOBS (simulation threads, default 2), VENV (Python venv,
+# created when missing), CARGO_TARGET_DIR (where the CLI is built), DATA
+# (default data/advisor).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
+JOBS=${JOBS:-2}
 DATA=${DATA:-$ROOT/data/advisor}
 VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 RESULTS=$ROOT/train/advisor/results
 USAR=$CARGO_TARGET_DIR/release/usar
 
-SEED_TRAIN=1  # torch and shuffling
-SEED_SPLIT=0  # which episodes are held out for validation
+SEED_DATA=9000  # parent seed of the rollout episodes
+SEED_TRAIN=1    # torch and shuffling
+SEED_SPLIT=0    # which episodes are held out for validation
 
 START=$(date +%s)
 stamp() { echo "[reproduce $(( $(date +%s) - START )) s] $*"; }
@@ -38,8 +41,9 @@ cargo build --release -q -p usar
 lap build
 
 mkdir -p "$DATA" "$RESULTS"
-stamp "training data: usar advisor data"
-"$USAR" advisor data --out "$DATA/gate.npz"
+stamp "training data: usar advisor data (Saturn A-D, --episodes 4, 3 continuations, seed $SEED_DATA)"
+"$USAR" advisor data --missions saturn-a,saturn-b,saturn-c,saturn-d --episodes 4 --seed $SEED_DATA \
+    --continuations 3 --jobs "$JOBS" --out "$DATA/gate.npz"
 lap data
 
 cd "$ROOT/train"
@@ -60,7 +64,7 @@ TOTAL=$(( $(date +%s) - START ))
         echo "  \"${k}_done_at_s\": ${T[$k]},"
     done
     echo "  \"total_s\": $TOTAL,"
-    echo "  \"seeds\": {\"train\": $SEED_TRAIN, \"split\": $SEED_SPLIT},"
+    echo "  \"seeds\": {\"data\": $SEED_DATA, \"train\": $SEED_TRAIN, \"split\": $SEED_SPLIT},"
     echo "  \"finished\": \"$(date -u +%Y-%m-%dT%H:%M:%SZ)\", \"nproc\": $(nproc)"
     echo "}"
 } > "$RESULTS/reproduce.json"
