@@ -136,7 +136,8 @@ impl Projector for SharedForecaster {
     }
 }
 
-fn read_params(path: Option<&Path>) -> Result<AgentParams> {
+/// Agent parameters from a JSON file, or the built-in habits.
+pub fn read_params(path: Option<&Path>) -> Result<AgentParams> {
     Ok(match path {
         Some(p) => {
             let text =
@@ -207,8 +208,9 @@ pub struct EvalArgs {
     pub episodes: usize,
     #[arg(long, default_value_t = 20_000)]
     pub seed: u64,
-    /// Conditions, comma-separated (off, rules, on).
-    #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules,on")]
+    /// Conditions, comma-separated (off, rules, on; `on` needs the gate
+    /// model, which is not shipped yet, so it is not in the default).
+    #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules")]
     pub conditions: Vec<AdvisorMode>,
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,

@@ -7,7 +7,7 @@
 //! step), so every episode regenerates byte for byte from its seed:
 //! `--seed S+k --episodes 1` writes the same log as episode `k`.
 
-use super::advisor::{AdvisorOpts, Advisors};
+use super::advisor::{AdvisorOpts, Advisors, read_params};
 use super::features::{LogEntry, Sampled};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -146,14 +146,7 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     if args.jobs == 0 {
         bail!("--jobs must be at least 1");
     }
-    let params = match &args.params {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            AgentParams::from_json(&text).with_context(|| format!("in {}", p.display()))?
-        }
-        None => AgentParams::default(),
-    };
+    let params = read_params(args.params.as_deref())?;
     let mut config = match &args.config {
         Some(p) => {
             let text =
