@@ -14,14 +14,15 @@ use futures_util::{SinkExt, StreamExt};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
-use tokio::sync::{mpsc, oneshot};
+use tokio::sync::{mpsc, oneshot, watch};
 use usar_core::protocol::{
     ClientMsg, ErrorCode, PROTOCOL_VERSION, ProtocolError, ServerMsg, peek_protocol,
 };
 
-/// Messages a connection may queue before it counts as too slow (about
-/// eight seconds of frames).
-pub const OUTBOX: usize = 32;
+/// Room in a connection's outbox besides its frames (lobby, chat, errors).
+const OUTBOX_SLACK: usize = 64;
+/// How long the close of a connection that is not reading may take.
+const CLOSE_TIMEOUT: Duration = Duration::from_secs(2);
 /// How long a new connection may take to say who it is.
 const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
 /// Messages per second a client may send on average, and in a burst. A
@@ -67,10 +68,29 @@ pub async fn serve(socket: WebSocket, shared: Arc<Shared>) {
     shared.stats.opened();
     let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
     let (mut sink, mut stream) = socket.split();
-    let (tx, mut rx) = mpsc::channel::<Message>(OUTBOX);
+    // Room for the frames of the fastest team allowed, `behind` long; the
+    // session drops a connection further behind than that at its own speed.
+    let frames = session::frames_per_second(shared.config.max_speed) as f64;
+    let outbox = (shared.config.behind.as_secs_f64() * frames).ceil() as usize + OUTBOX_SLACK;
+    let (tx, mut rx) = mpsc::channel::<Message>(outbox);
+    let (kick, mut kicked) = watch::channel(false);
+    let mut writer_kicked = kicked.clone();
     let writer_shared = shared.clone();
     let writer = tokio::spawn(async move {
-        while let Some(m) = rx.recv().await {
+        loop {
+            let m = tokio::select! {
+                biased;
+                Ok(()) = writer_kicked.changed() => {
+                    let bye = Message::Close(Some(CloseFrame {
+                        code: 4000,
+                        reason: "too far behind; reconnect".into(),
+                    }));
+                    let _ = tokio::time::timeout(CLOSE_TIMEOUT, sink.send(bye)).await;
+                    break;
+                }
+                m = rx.recv() => m,
+            };
+            let Some(m) = m else { break };
             if let Message::Text(t) = &m {
                 writer_shared.stats.sent(t.len(), false);
             }
@@ -79,9 +99,13 @@ pub async fn serve(socket: WebSocket, shared: Arc<Shared>) {
                 break;
             }
         }
-        let _ = sink.close().await;
+        let _ = tokio::time::timeout(CLOSE_TIMEOUT, sink.close()).await;
     });
-    let conn = Conn { id, tx: tx.clone() };
+    let conn = Conn {
+        id,
+        tx: tx.clone(),
+        kick: Arc::new(kick),
+    };
     let mut role = Role::Fresh;
     let mut rate = Rate {
         tokens: BURST,
@@ -102,7 +126,11 @@ pub async fn serve(socket: WebSocket, shared: Arc<Shared>) {
                     }
                 }
             }
-            _ => stream.next().await,
+            _ => tokio::select! {
+                m = stream.next() => m,
+                // The session closed this connection (too far behind).
+                Ok(()) = kicked.changed() => break,
+            },
         };
         let text = match next {
             Some(Ok(Message::Text(t))) => t,

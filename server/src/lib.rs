@@ -66,6 +66,10 @@ pub struct Config {
     pub static_dir: Option<PathBuf>,
     /// How long a dropped participant's seat is kept for them.
     pub grace: Duration,
+    /// How long a connection's frames may wait unread (their wall time at
+    /// the team's speed) before it counts as dropped: an AI takes the seat
+    /// and the connection is closed, so the page reconnects.
+    pub behind: Duration,
     /// The fastest a team may ask to play (ticks per 250 ms).
     pub max_speed: u32,
     /// List live sessions at `/api/sessions` (their ids let anyone watch).
@@ -93,6 +97,7 @@ impl Config {
             data,
             static_dir: None,
             grace: Duration::from_secs(60),
+            behind: Duration::from_secs(8),
             max_speed: 50,
             spectate: false,
             max_sessions: 2000,

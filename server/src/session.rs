@@ -22,7 +22,7 @@ use axum::extract::ws::Message;
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tokio::sync::{mpsc, oneshot};
+use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::{Interval, MissedTickBehavior};
 use usar_core::advisor::{AdvisorMode, Engine};
 use usar_core::catalog::Catalog;
@@ -48,11 +48,31 @@ const EMPTY_LOBBY: Duration = Duration::from_secs(300);
 /// Cells per recall message (each about a dozen bytes of JSON).
 const RECALL_CHUNK: usize = 3000;
 
-/// A connection as a session sees it: its id and its outbox.
+/// A connection as a session sees it: its id, its outbox, and the switch
+/// that closes it.
 #[derive(Clone, Debug)]
 pub struct Conn {
     pub id: u64,
     pub tx: mpsc::Sender<Message>,
+    pub kick: Arc<watch::Sender<bool>>,
+}
+
+impl Conn {
+    /// Messages waiting in the outbox.
+    pub fn queued(&self) -> usize {
+        self.tx.max_capacity() - self.tx.capacity()
+    }
+
+    /// Closes the connection (the page reconnects and, with its token,
+    /// takes its seat back with a whole frame), even if it is not reading.
+    pub fn kick(&self) {
+        let _ = self.kick.send(true);
+    }
+}
+
+/// Messages per second a team playing at `speed` gets: one frame a tick.
+pub fn frames_per_second(speed: u32) -> usize {
+    4 * speed.max(1) as usize
 }
 
 /// What connections tell their session.
@@ -243,18 +263,18 @@ pub async fn run(shared: Arc<Shared>, handle: Handle, setup: Setup, mut rx: mpsc
                 Some(ev) => s.handle(ev, &mut ticker),
                 None => break,
             },
-            due = next_tick(&mut ticker) => {
-                s.tick(due.into_std());
-                if s.ended.is_some() {
-                    ticker = None;
-                }
-            }
+            due = next_tick(&mut ticker) => s.tick(due.into_std()),
             _ = house.tick() => {
                 s.housekeeping();
                 if s.should_close() {
                     break;
                 }
             }
+        }
+        // A mission ends on its last tick, or earlier when everyone has
+        // left for good (housekeeping): either way no tick comes after.
+        if s.ended.is_some() {
+            ticker = None;
         }
         if s.broken {
             break;
@@ -281,6 +301,13 @@ impl Session {
 
     /// Sends to one connection; a connection that cannot keep up is dropped
     /// (its writer ends when its outbox is gone).
+    /// Messages a connection may have waiting before it counts as too far
+    /// behind: [`crate::Config::behind`] of this team's frames.
+    fn behind_limit(&self) -> usize {
+        let per_second = frames_per_second(self.setup.speed) as f64;
+        ((self.shared.config.behind.as_secs_f64() * per_second).ceil() as usize).max(1)
+    }
+
     fn send(&self, conn: &Conn, msg: Message) -> bool {
         conn.tx.try_send(msg).is_ok()
     }
@@ -763,10 +790,13 @@ impl Session {
         }
         if !self.spectators.is_empty() {
             let batches = log_batches(lines);
+            let limit = self.behind_limit();
             let mut slow = Vec::new();
             for c in &self.spectators {
                 for m in &batches {
-                    if !self.send(c, m.clone()) {
+                    if c.queued() >= limit || !self.send(c, m.clone()) {
+                        // The page reconnects and is sent the log again.
+                        c.kick();
                         slow.push(c.id);
                         break;
                     }
@@ -780,7 +810,7 @@ impl Session {
         self.shared
             .stats
             .tick(Instant::now().saturating_duration_since(due));
-        let Some(trial) = self.trial.as_mut() else {
+        let Some(trial) = self.trial.as_mut().filter(|_| self.ended.is_none()) else {
             return;
         };
         let step = trial.step_count();
@@ -848,9 +878,12 @@ impl Session {
             Some(last) => last.clone_from(&self.frame),
             None => occ.last = Some(self.frame.clone()),
         }
-        if conn.tx.try_send(Message::Text(encoded.into())).is_err() {
-            // Eight seconds behind: its frames stop and an AI plays the
-            // seat; the page resumes when it catches up.
+        let behind = conn.queued() >= self.behind_limit();
+        if behind || conn.tx.try_send(Message::Text(encoded.into())).is_err() {
+            // Too far behind: an AI plays the seat, and the connection is
+            // closed, so the page reconnects and takes the seat back with
+            // a whole frame.
+            conn.kick();
             self.gone(conn.id, false);
         }
     }
@@ -1054,4 +1087,84 @@ fn quick_chat() -> Vec<QuickChatOption> {
             label: b.label.to_string(),
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Config, Registry, Stats, session_for, store::Store};
+    use std::net::SocketAddr;
+    use usar_core::log::{Data, PlayerKind, parse_log};
+
+    /// A page that stops reading (a busy tab) is dropped once its frames
+    /// have waited `Config::behind`: an AI takes the seat (logged) and the
+    /// connection is kicked, so the page reconnects with its token. The
+    /// connection here is the session's side of one nobody reads.
+    #[tokio::test]
+    async fn a_connection_too_far_behind_is_dropped_and_closed() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), dir.path().into());
+        config.behind = Duration::from_millis(250);
+        let (store, _) = Store::open(&config.data, 0).unwrap();
+        let shared = Arc::new(Shared {
+            config,
+            store,
+            stats: Stats::default(),
+            registry: Mutex::new(Registry::default()),
+        });
+        let options = TeamOptions {
+            mission: Some("saturn-a".into()),
+            seed: Some(3),
+            speed: Some(8),
+            planning: Some(false),
+            mission_steps: Some(2000),
+        };
+        let handle = session_for(&shared, "SLOW", Some(&options)).unwrap();
+        // Room for far more than 250 ms of frames at speed 8 (eight).
+        let (tx, _unread) = mpsc::channel(64);
+        let (kick, mut kicked) = watch::channel(false);
+        let conn = Conn {
+            id: 1,
+            tx,
+            kick: Arc::new(kick),
+        };
+        let (reply, joined) = oneshot::channel();
+        let join = Event::Join {
+            conn,
+            name: "medic".into(),
+            role: Some(Role::Medic),
+            resume: None,
+            reply,
+        };
+        handle.tx.send(join).await.unwrap();
+        assert_eq!(joined.await.unwrap(), Some(8));
+        let start = Event::Msg {
+            conn: 1,
+            msg: ClientMsg::Start,
+        };
+        handle.tx.send(start).await.unwrap();
+        tokio::time::timeout(Duration::from_secs(20), kicked.changed())
+            .await
+            .expect("a connection nobody reads is never closed")
+            .unwrap();
+        assert!(*kicked.borrow());
+        let path = shared.store.path_of(&handle.id);
+        let logged = |m: &LogLine| {
+            matches!(&m.data, Data::Seat(s)
+                if s.agent == 0 && s.played_by == PlayerKind::Ai && s.reason == SeatReason::Disconnected)
+        };
+        let t0 = Instant::now();
+        loop {
+            let text = std::fs::read_to_string(&path).unwrap_or_default();
+            let whole = text.rfind('\n').map_or("", |i| &text[..=i]);
+            if parse_log(whole).unwrap().iter().any(logged) {
+                break;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "the log does not say an AI took the seat"
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
 }

@@ -3,7 +3,9 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 use usar_core::grid::{Action, AgentInput, MarkerCommand, MarkerKind, N_AGENTS};
-use usar_core::log::{Data, Message, PlayerKind, Replayer, SeatReason, parse_log, replay};
+use usar_core::log::{
+    Data, Message, PlayerKind, Replayer, SeatReason, StopReason, parse_log, replay,
+};
 use usar_core::protocol::{ClientMsg, ErrorCode, PROTOCOL_VERSION, ServerMsg, TeamOptions};
 use usar_core::role::Role;
 use usar_core::trial::PlayerFrame;
@@ -449,6 +451,54 @@ async fn a_dropped_seat_is_played_by_an_ai_and_taken_back() {
     for m in &log[1..] {
         r.push(m).unwrap();
     }
+    srv.abort();
+}
+
+/// When everyone has left mid-mission the session ends as aborted: its
+/// spectators are told so, and nothing ticks after it (a tick after the end
+/// used to break the session with an error instead).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_everyone_left_ends_as_aborted() {
+    let (srv, _dir) = server(Duration::from_secs(60)).await;
+    let o = short(2000, 8);
+    let (mut medic, _) = join(srv.addr, "T10", Role::Medic, &o).await;
+    medic.send(&ClientMsg::Start).await.unwrap();
+    medic
+        .until(|m| matches!(m, ServerMsg::Delta { delta } if delta.step >= 10).then_some(()))
+        .await
+        .unwrap();
+    let id = srv.sessions()[0].session.clone();
+    let mut watcher = Client::connect(srv.addr).await.unwrap();
+    watcher
+        .send(&ClientMsg::Watch {
+            protocol: PROTOCOL_VERSION,
+            session: id.clone(),
+        })
+        .await
+        .unwrap();
+    medic.send(&ClientMsg::Leave).await.unwrap();
+    let reason = watcher
+        .until(|m| match m {
+            ServerMsg::Ended { reason, .. } => Some(*reason),
+            ServerMsg::Error { message, .. } => {
+                panic!("the spectator was sent an error: {message}")
+            }
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert_eq!(reason, StopReason::Aborted);
+    // A second of ticks would have come by now: nothing but silence.
+    match watcher.recv_within(Duration::from_secs(1)).await {
+        Err(_) | Ok(None) => {}
+        Ok(Some(m)) => panic!("after the end the spectator was sent {m:?}"),
+    }
+    let log = parse_log(&std::fs::read_to_string(srv.log_path(&id)).unwrap()).unwrap();
+    let mut r = Replayer::new(&log[0]).unwrap();
+    for m in &log[1..] {
+        r.push(m).unwrap();
+    }
+    assert!(r.stopped());
     srv.abort();
 }
 
