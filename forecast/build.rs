@@ -9,7 +9,11 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 fn main() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../static/models");
+    // Read when the script runs, not baked in when it is compiled: a build
+    // cache shared by two checkouts (CI's clean clone and a work tree) runs
+    // one compiled script for both, and must list each one's own models.
+    let manifest = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
+    let dir = Path::new(&manifest).join("../static/models");
     println!("cargo:rerun-if-changed={}", dir.display());
     let (mut models, mut gates) = (Vec::new(), Vec::new());
     if let Ok(entries) = std::fs::read_dir(&dir) {

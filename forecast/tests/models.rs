@@ -71,6 +71,9 @@ fn fixture_matches_pytorch() {
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn shipped_models_match_pytorch() {
+    // The page reads both; an empty list would test nothing.
+    let names: Vec<&str> = SHIPPED_MODELS.iter().map(|m| m.0).collect();
+    assert_eq!(names, ["forecast-long", "forecast-short"]);
     for (name, onnx, card, golden) in SHIPPED_MODELS {
         check_golden(name, onnx, card, golden);
     }
