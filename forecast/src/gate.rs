@@ -16,23 +16,11 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 use tract_onnx::tract_hir::internal::DimLike;
-use usar_core::advisor::{GATE_INPUTS, Gate, InterventionType};
-use usar_core::features::{FEATURE_NAMES, FEATURES_VERSION};
-use usar_core::role::Role;
+use usar_core::advisor::{GATE_INPUTS, Gate, gate_input_names};
+use usar_core::features::FEATURES_VERSION;
 
 /// The `kind` of a gate's card.
 pub const GATE_KIND: &str = "gate";
-
-/// The names of the gate's inputs in order, as this build lays them out:
-/// the feature names, the intervention type names, the role names.
-pub fn gate_input_names() -> Vec<&'static str> {
-    FEATURE_NAMES
-        .iter()
-        .copied()
-        .chain(InterventionType::ALL.iter().map(|t| t.name()))
-        .chain(Role::ALL.iter().map(|r| r.name()))
-        .collect()
-}
 
 /// One dimension of a tensor in a gate's card: a fixed size or a named,
 /// free one (the batch).

@@ -24,7 +24,7 @@ mod gate;
 pub mod wasm;
 
 pub use card::{Kind, ModelCard, TensorSpec};
-pub use gate::{CardDim, GATE_KIND, GateCard, GateModel, GateTensor, gate_input_names};
+pub use gate::{CardDim, GATE_KIND, GateCard, GateModel, GateTensor};
 pub use usar_core::advisor::GATE_INPUTS;
 
 use std::fmt;

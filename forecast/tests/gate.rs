@@ -5,12 +5,10 @@
 //! the cards and inputs it refuses; and its use as the engine's `Gate`.
 
 use serde::Deserialize;
-use usar_core::advisor::{GATE_INPUTS, Gate, InterventionType, gate_input};
+use usar_core::advisor::{GATE_INPUTS, Gate, InterventionType, gate_input, gate_input_names};
 use usar_core::features::{FEATURES_VERSION, N_FEATURES};
 use usar_core::role::Role;
-use usar_forecast::{
-    ForecastError, Forecaster, GOLDEN_TOLERANCE, GateModel, gate_input_names, golden_error,
-};
+use usar_forecast::{ForecastError, Forecaster, GOLDEN_TOLERANCE, GateModel, golden_error};
 
 #[cfg(target_arch = "wasm32")]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
@@ -68,6 +66,13 @@ fn fixture_gate_matches_onnxruntime() {
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn shipped_gates_match_onnxruntime() {
+    // The page and `usar serve --advisor on` (the default) read this one.
+    assert!(
+        SHIPPED_GATES
+            .iter()
+            .any(|(name, ..)| *name == "advisor-gate"),
+        "static/models/advisor-gate.{{onnx,json,golden.json}} is not shipped"
+    );
     for (name, onnx, card, golden) in SHIPPED_GATES {
         check_golden(name, onnx, card, golden);
     }
@@ -150,7 +155,7 @@ fn load_err(onnx: &[u8], card: &str) -> ForecastError {
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn cards_for_other_inputs_are_refused() {
     use serde_json::json;
-    let mut swapped: Vec<&str> = gate_input_names();
+    let mut swapped = gate_input_names();
     swapped.swap(N_FEATURES, N_FEATURES + 1);
     let mut short = gate_input_names();
     short.pop();
@@ -171,8 +176,8 @@ fn cards_for_other_inputs_are_refused() {
             "input_names",
             json!(swapped),
             "input_names",
-            "\"left_behind\" at position 18",
-            "\"critical_waiting\"",
+            "\"type_left_behind\" at position 18",
+            "\"type_critical_waiting\"",
         ),
         (
             "input_names",

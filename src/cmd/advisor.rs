@@ -27,10 +27,10 @@ use std::sync::Arc;
 use std::time::Instant;
 use usar_core::advisor::{
     AdvisorMode, Engine, GATE_INPUTS, Gate, InterventionType, Limits, Projection, Projector,
-    counterfactual, gate_input,
+    counterfactual, gate_input, gate_input_names,
 };
 use usar_core::agents::AgentParams;
-use usar_core::features::{FEATURE_NAMES, FEATURES_VERSION, FeatureRow};
+use usar_core::features::{FEATURES_VERSION, FeatureRow};
 use usar_core::grid::{GridConfig, GridSim, N_AGENTS};
 use usar_core::role::Role;
 use usar_core::seed::child_seed;
@@ -208,9 +208,9 @@ pub struct EvalArgs {
     pub episodes: usize,
     #[arg(long, default_value_t = 20_000)]
     pub seed: u64,
-    /// Conditions, comma-separated (off, rules, on; `on` needs the gate
-    /// model, which is not shipped yet, so it is not in the default).
-    #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules")]
+    /// Conditions, comma-separated (off, rules, on; `on` reads the gate
+    /// model, --advisor-model).
+    #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules,on")]
     pub conditions: Vec<AdvisorMode>,
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
@@ -376,16 +376,7 @@ fn data(args: &DataArgs) -> Result<()> {
             }
         })
         .collect();
-    let input_names: Vec<String> = FEATURE_NAMES
-        .iter()
-        .map(|s| s.to_string())
-        .chain(
-            InterventionType::ALL
-                .iter()
-                .map(|t| format!("type_{}", t.name())),
-        )
-        .chain(Role::ALL.iter().map(|r| format!("role_{}", r.name())))
-        .collect();
+    let input_names = gate_input_names();
     let manifest = serde_json::json!({
         "command": "usar advisor data",
         "version": env!("CARGO_PKG_VERSION"),
@@ -453,6 +444,9 @@ pub struct EvalRow {
     pub m1: MeanCi,
     /// This condition's M1 minus no advisor's on the same seeds.
     pub m1_vs_off: Option<MeanCi>,
+    /// The gated condition's M1 minus the rules-only one on the same seeds
+    /// (what the gate adds; `on` rows, when rules ran too).
+    pub m1_vs_rules: Option<MeanCi>,
     pub delivered_per_mission: MeanCi,
     pub withheld_per_mission: MeanCi,
 }
@@ -467,6 +461,7 @@ fn eval(args: &EvalArgs) -> Result<()> {
     for mission in &args.missions {
         let config = mission_config(mission, args.mission_steps)?;
         let mut off: Option<Vec<f64>> = None;
+        let mut rules: Option<Vec<f64>> = None;
         for &condition in &args.conditions {
             let played = parallel(args.episodes, args.jobs, |k| {
                 let seed = args.seed + k as u64;
@@ -474,16 +469,21 @@ fn eval(args: &EvalArgs) -> Result<()> {
                     .with_context(|| format!("{mission} seed {seed} ({})", condition.name()))
             })?;
             let m1: Vec<f64> = played.iter().map(|p| f64::from(p.score)).collect();
-            let vs_off = match (&off, condition) {
-                (_, AdvisorMode::Off) => None,
-                (Some(o), _) => {
-                    let d: Vec<f64> = m1.iter().zip(o).map(|(a, b)| a - b).collect();
-                    Some(mean_ci95(&d))
-                }
-                (None, _) => None,
+            let paired = |base: &Option<Vec<f64>>| {
+                base.as_ref().map(|b| {
+                    let d: Vec<f64> = m1.iter().zip(b).map(|(a, b)| a - b).collect();
+                    mean_ci95(&d)
+                })
             };
-            if condition == AdvisorMode::Off {
-                off = Some(m1.clone());
+            let (vs_off, vs_rules) = match condition {
+                AdvisorMode::Off => (None, None),
+                AdvisorMode::Rules => (paired(&off), None),
+                AdvisorMode::On => (paired(&off), paired(&rules)),
+            };
+            match condition {
+                AdvisorMode::Off => off = Some(m1.clone()),
+                AdvisorMode::Rules => rules = Some(m1.clone()),
+                AdvisorMode::On => {}
             }
             let per = |f: fn(&Played) -> u32| {
                 mean_ci95(&played.iter().map(|p| f64::from(f(p))).collect::<Vec<_>>())
@@ -494,6 +494,7 @@ fn eval(args: &EvalArgs) -> Result<()> {
                 episodes: args.episodes,
                 m1: mean_ci95(&m1),
                 m1_vs_off: vs_off,
+                m1_vs_rules: vs_rules,
                 delivered_per_mission: per(|p| p.delivered),
                 withheld_per_mission: per(|p| p.withheld),
             };
@@ -505,15 +506,18 @@ fn eval(args: &EvalArgs) -> Result<()> {
     }
     if !args.json {
         println!(
-            "| mission | condition | M1 (mean ± 95% CI) | vs no advisor (paired) | delivered / mission | held back / mission |"
+            "| mission | condition | M1 (mean ± 95% CI) | vs no advisor (paired) | vs rules only (paired) | delivered / mission | held back / mission |"
         );
-        println!("|---|---|---|---|---|---|");
-        for r in &rows {
-            let vs = r.m1_vs_off.map_or("—".to_string(), |d| {
+        println!("|---|---|---|---|---|---|---|");
+        let diff = |d: Option<MeanCi>| {
+            d.map_or("—".to_string(), |d| {
                 format!("{:+.1} ± {:.1}", d.mean, d.ci95)
-            });
+            })
+        };
+        for r in &rows {
+            let (vs, vs_rules) = (diff(r.m1_vs_off), diff(r.m1_vs_rules));
             println!(
-                "| {} | {} | {:.1} ± {:.1} | {vs} | {:.1} | {:.1} |",
+                "| {} | {} | {:.1} ± {:.1} | {vs} | {vs_rules} | {:.1} | {:.1} |",
                 r.mission,
                 r.condition,
                 r.m1.mean,

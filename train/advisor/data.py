@@ -84,15 +84,17 @@ def _names(manifest: dict, keys: tuple[str, ...], what: str, path: Path) -> list
 
 
 def input_names(manifest: dict, path: Path | str = "manifest") -> list[str]:
-    """The 30 input names in order: features, types, roles, as the manifest gives them."""
+    """The 30 input names in order, as `usar_core::advisor::gate_input_names` lays
+    them out: the features, `type_` + each intervention type, `role_` + each role
+    (the manifest's `input_names`, or else built from its name lists)."""
     path = Path(path)
     if "input_names" in manifest:
         names = [str(n) for n in manifest["input_names"]]
     else:
         names = (
             _names(manifest, ("feature_names",), "features", path)
-            + _names(manifest, TYPE_KEYS, "intervention types", path)
-            + _names(manifest, ROLE_KEYS, "roles", path)
+            + ["type_" + n for n in _names(manifest, TYPE_KEYS, "intervention types", path)]
+            + ["role_" + n for n in _names(manifest, ROLE_KEYS, "roles", path)]
         )
     if len(names) != GATE_INPUTS:
         raise ValueError(f"{path}: the manifest names {len(names)} inputs, the gate takes {GATE_INPUTS}")

@@ -41,8 +41,8 @@ class Data(unittest.TestCase):
         c = data.load(self.npz)
         self.assertEqual(len(c), 200)
         self.assertEqual(c.input_names[:18], fixture.FEATURE_NAMES)
-        self.assertEqual(c.type_names, fixture.TYPE_NAMES)
-        self.assertEqual(c.role_names, fixture.ROLE_NAMES)
+        self.assertEqual(c.type_names, ["type_" + n for n in fixture.TYPE_NAMES])
+        self.assertEqual(c.role_names, ["role_" + n for n in fixture.ROLE_NAMES])
         np.testing.assert_array_equal(c.x[np.arange(len(c)), 18 + c.types()], 1.0)
 
     def test_refuses_data_that_does_not_fit(self) -> None:
@@ -169,7 +169,8 @@ class Pipeline(unittest.TestCase):
         card = json.loads((models / "gate-test.json").read_text())
         self.assertEqual(card["kind"], "gate")
         self.assertEqual(card["n_inputs"], 30)
-        self.assertEqual(card["input_names"], fixture.FEATURE_NAMES + fixture.TYPE_NAMES + fixture.ROLE_NAMES)
+        self.assertEqual(card["input_names"], fixture.FEATURE_NAMES + ["type_" + n for n in fixture.TYPE_NAMES]
+                         + ["role_" + n for n in fixture.ROLE_NAMES])
         self.assertEqual(card["features_version"], 1)
         self.assertEqual(card["parameters"], self.result["parameters"])
         self.assertEqual(card["data"]["candidates"], 2000)

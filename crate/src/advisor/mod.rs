@@ -148,6 +148,23 @@ pub fn gate_input(row: &FeatureRow, kind: InterventionType, role: Role) -> [f32;
     x
 }
 
+/// The names of [`gate_input`]'s values in order: the feature names, then
+/// `type_` and each intervention type's name, then `role_` and each role's
+/// name. `usar advisor data` writes them into its manifest and a gate's
+/// card must list them exactly.
+pub fn gate_input_names() -> Vec<String> {
+    crate::features::FEATURE_NAMES
+        .iter()
+        .map(|s| s.to_string())
+        .chain(
+            InterventionType::ALL
+                .iter()
+                .map(|t| format!("type_{}", t.name())),
+        )
+        .chain(Role::ALL.iter().map(|r| format!("role_{}", r.name())))
+        .collect()
+}
+
 /// A model that says how much a candidate is expected to change the final
 /// score (M1 points; positive helps).
 pub trait Gate: std::fmt::Debug + Send {
