@@ -83,7 +83,7 @@ fn eval_compares_conditions_on_the_same_seeds_and_repeats_exactly() {
         "--episodes",
         "2",
         "--conditions",
-        "off,rules",
+        "off,rules,on",
         "--mission-steps",
         "800",
         "--json",
@@ -94,12 +94,23 @@ fn eval_compares_conditions_on_the_same_seeds_and_repeats_exactly() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.len(), 3);
     assert_eq!(rows[0]["condition"], "off");
     assert!(rows[0]["m1_vs_off"].is_null());
     assert_eq!(rows[0]["delivered_per_mission"]["mean"], 0.0);
     assert_eq!(rows[1]["condition"], "rules");
     assert!(rows[1]["m1_vs_off"]["mean"].is_number());
+    // The shipped gate decides: it holds back at least some of what the
+    // rules propose.
+    assert_eq!(rows[2]["condition"], "on");
+    assert!(rows[2]["m1_vs_off"]["mean"].is_number());
+    assert!(rows[2]["m1_vs_rules"]["mean"].is_number());
+    assert!(rows[1]["m1_vs_rules"].is_null());
+    assert!(
+        rows[2]["withheld_per_mission"]["mean"].as_f64().unwrap() > 0.0,
+        "{}",
+        rows[2]
+    );
 }
 
 #[test]

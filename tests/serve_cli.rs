@@ -142,30 +142,34 @@ fn a_killed_server_leaves_a_log_that_replays_and_closes_it_on_restart() {
     );
 }
 
-/// `--advisor` takes rules or off; `on` (the learned gate, which the server
-/// cannot run yet) and values naming no condition are refused before the
-/// server starts, saying why.
+/// `--advisor` names a condition (on, the default, rules or off), and the
+/// models it needs are loaded before the server starts: a value naming no
+/// condition, or a gate that is not there, is refused, saying why.
 #[test]
 fn serve_refuses_an_advisor_it_cannot_run() {
     let dir = tempfile::tempdir().unwrap();
-    for (value, why) in [
-        ("on", "use rules or off"),
-        ("maybe", "advisor must be on, off or rules"),
-    ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_usar"))
-            .args([
-                "serve",
-                "--addr",
-                "127.0.0.1:0",
+    let missing = dir.path().join("no-such-gate.onnx");
+    let cases: [(&[&str], &str); 2] = [
+        (&["--advisor", "maybe"], "advisor must be on, off or rules"),
+        (
+            &[
                 "--advisor",
-                value,
-                "--data",
-            ])
+                "on",
+                "--advisor-model",
+                missing.to_str().unwrap(),
+            ],
+            "no-such-gate.onnx",
+        ),
+    ];
+    for (args, why) in cases {
+        let out = Command::new(env!("CARGO_BIN_EXE_usar"))
+            .args(["serve", "--addr", "127.0.0.1:0", "--data"])
             .arg(dir.path())
+            .args(args)
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "--advisor {value} started");
-        assert!(err.contains(why), "--advisor {value}: {err}");
+        assert!(!out.status.success(), "{args:?} started");
+        assert!(err.contains(why), "{args:?}: {err}");
     }
 }

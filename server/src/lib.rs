@@ -47,7 +47,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::mpsc;
 use tower_http::services::ServeDir;
-use usar_core::advisor::AdvisorMode;
+use usar_core::advisor::{AdvisorMode, Engine};
 use usar_core::protocol::{ErrorCode, MAX_MESSAGE_BYTES, TeamOptions};
 
 pub use stats::{Snapshot, Stats};
@@ -85,9 +85,9 @@ pub struct Config {
     /// This instance's name, the prefix of its session ids, so a proxy in
     /// front of several instances can route a spectator by session id.
     pub instance: Option<String>,
-    /// The advisor every session runs: `Rules` (the default) or `Off`. The
-    /// server has no native learned gate yet, so `On` is refused at start.
-    pub advisor: AdvisorMode,
+    /// The advisor every session runs (by default the rules without the
+    /// projection rule, whose forecaster this crate does not load).
+    pub advisor: AdvisorSource,
 }
 
 impl Config {
@@ -105,8 +105,51 @@ impl Config {
             verbose: false,
             replay_log: None,
             instance: None,
-            advisor: AdvisorMode::Rules,
+            advisor: AdvisorSource::rules(),
         }
+    }
+}
+
+/// Where every session's advisor comes from: the condition it runs and a
+/// maker of one engine per session. The maker is the binary's, so the
+/// models it reads (the forecaster of the projection rule, the learned
+/// gate) are loaded once by `usar serve` and this crate never depends on
+/// their runtime.
+#[derive(Clone)]
+pub struct AdvisorSource {
+    pub mode: AdvisorMode,
+    make: Arc<dyn Fn() -> Engine + Send + Sync>,
+}
+
+impl AdvisorSource {
+    /// Sessions run `make()` as condition `mode` (`Off` runs nothing).
+    pub fn new(mode: AdvisorMode, make: impl Fn() -> Engine + Send + Sync + 'static) -> Self {
+        AdvisorSource {
+            mode,
+            make: Arc::new(make),
+        }
+    }
+
+    pub fn off() -> Self {
+        AdvisorSource::new(AdvisorMode::Off, || Engine::new(Vec::new()))
+    }
+
+    /// Every rule but the projection rule, ungated.
+    pub fn rules() -> Self {
+        AdvisorSource::new(AdvisorMode::Rules, || Engine::with_all_rules(None))
+    }
+
+    /// A new session's advisor (`None` when the condition is off).
+    pub fn engine(&self) -> Option<Engine> {
+        (self.mode != AdvisorMode::Off).then(|| (self.make)())
+    }
+}
+
+impl std::fmt::Debug for AdvisorSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AdvisorSource")
+            .field("mode", &self.mode)
+            .finish_non_exhaustive()
     }
 }
 
@@ -176,11 +219,6 @@ pub async fn start(config: Config) -> Result<Running> {
             "an instance name is 1 to 32 letters, digits or '-'"
         );
     }
-    anyhow::ensure!(
-        config.advisor != AdvisorMode::On,
-        "advisor on needs the learned gate model, which the server cannot run yet; \
-         use rules or off"
-    );
     let now = unix_ms();
     let (store, recovered) = store::Store::open(&config.data, now)?;
     let listener = tokio::net::TcpListener::bind(config.addr)

@@ -12,9 +12,9 @@
 //! tick takes the oldest queued input of every person; one made on an
 //! earlier frame than the last is applied now and logged as late.
 //!
-//! The trial runs the server's advisor (`usar serve --advisor`, rules by
-//! default): its interventions reach the receivers' frames and the log, and
-//! what it held back the log only.
+//! The trial runs the server's advisor (`Config::advisor`; `usar serve
+//! --advisor`): its interventions reach the receivers' frames and the log,
+//! and what it held back the log only.
 
 use crate::Shared;
 use crate::store::LogFile;
@@ -24,7 +24,6 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::{Interval, MissedTickBehavior};
-use usar_core::advisor::{AdvisorMode, Engine};
 use usar_core::catalog::Catalog;
 use usar_core::grid::layout::{OBJECT, STATE};
 use usar_core::grid::{AgentInput, GridConfig, N_AGENTS};
@@ -706,13 +705,9 @@ impl Session {
             Err(e) => return self.fail(&format!("the trial cannot start: {e}")),
         };
         // The advisor's interventions reach their receivers' frames and the
-        // log; the server runs no forecaster, so there is no projector.
-        match self.shared.config.advisor {
-            AdvisorMode::Off => {}
-            AdvisorMode::Rules => trial.add_advisor(Box::new(Engine::with_all_rules(None))),
-            AdvisorMode::On => {
-                return self.fail("the server cannot run the advisor's learned gate");
-            }
+        // log, and its held-back candidates the log only.
+        if let Some(engine) = self.shared.config.advisor.engine() {
+            trial.add_advisor(Box::new(engine));
         }
         let log = match self.shared.store.create(&self.handle.id) {
             Ok(l) => l,

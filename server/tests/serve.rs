@@ -10,7 +10,7 @@ use usar_core::protocol::{ClientMsg, ErrorCode, PROTOCOL_VERSION, ServerMsg, Tea
 use usar_core::role::Role;
 use usar_core::trial::PlayerFrame;
 use usar_server::client::{Client, Follower};
-use usar_server::{Config, Running, start};
+use usar_server::{AdvisorSource, Config, Running, start};
 
 async fn server(grace: Duration) -> (Running, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
@@ -776,9 +776,7 @@ async fn quick_chat_is_offered_and_expanded() {
 /// Runs saturn-b, seed 3, without planning, for 200 steps, with one person
 /// in the engineer's seat who does nothing, on a server whose sessions run
 /// `advisor`; returns the engineer's frames and the session log.
-async fn idle_engineer(
-    advisor: usar_core::advisor::AdvisorMode,
-) -> (Vec<PlayerFrame>, Vec<Message>) {
+async fn idle_engineer(advisor: AdvisorSource) -> (Vec<PlayerFrame>, Vec<Message>) {
     let dir = tempfile::tempdir().unwrap();
     let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), dir.path().into());
     config.advisor = advisor;
@@ -805,8 +803,7 @@ async fn idle_engineer(
 /// the engineer's frames; with the advisor off there is none.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn hosted_sessions_run_the_advisor_and_its_interventions_reach_frames_and_log() {
-    use usar_core::advisor::AdvisorMode;
-    let (frames, log) = idle_engineer(AdvisorMode::Rules).await;
+    let (frames, log) = idle_engineer(AdvisorSource::rules()).await;
     let given: Vec<_> = log
         .iter()
         .filter_map(|m| match &m.data {
@@ -833,7 +830,7 @@ async fn hosted_sessions_run_the_advisor_and_its_interventions_reach_frames_and_
     let shown: Vec<_> = frames.iter().flat_map(|f| f.interventions.iter()).collect();
     assert_eq!(shown, to_engineer, "the engineer's frames");
 
-    let (frames, log) = idle_engineer(AdvisorMode::Off).await;
+    let (frames, log) = idle_engineer(AdvisorSource::off()).await;
     assert!(
         log.iter()
             .all(|m| !matches!(m.data, Data::Intervention(_) | Data::Withheld(_))),
@@ -842,13 +839,38 @@ async fn hosted_sessions_run_the_advisor_and_its_interventions_reach_frames_and_
     assert!(frames.iter().all(|f| f.interventions.is_empty()));
 }
 
-/// The learned gate does not run natively yet: a server asked for it does
-/// not start, rather than run another condition.
+/// A gate that expects every candidate to cost a point.
+#[derive(Debug)]
+struct HoldAll;
+
+impl usar_core::advisor::Gate for HoldAll {
+    fn expected_gain(&mut self, _: &[f32; usar_core::advisor::GATE_INPUTS]) -> Result<f32, String> {
+        Ok(-1.0)
+    }
+}
+
+/// A gated advisor (`usar serve --advisor on` makes one with the shipped
+/// gate): what its gate holds back is logged as withheld, with the reason,
+/// and reaches nobody's frames.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_server_refuses_the_advisor_it_cannot_run() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), dir.path().into());
-    config.advisor = usar_core::advisor::AdvisorMode::On;
-    let e = start(config).await.unwrap_err();
-    assert!(format!("{e:#}").contains("advisor on"), "{e:#}");
+async fn hosted_sessions_honour_the_advisors_gate() {
+    use usar_core::advisor::{AdvisorMode, Engine};
+    let gated = AdvisorSource::new(AdvisorMode::On, || {
+        Engine::with_all_rules(None).gated(Box::new(HoldAll))
+    });
+    let (frames, log) = idle_engineer(gated).await;
+    let held: Vec<_> = log
+        .iter()
+        .filter_map(|m| match &m.data {
+            Data::Withheld(i) => Some(i),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        held.iter().any(|i| i.kind == "critical_waiting"),
+        "{held:?}"
+    );
+    assert!(held.iter().all(|i| i.withheld.is_some()));
+    assert!(!log.iter().any(|m| matches!(m.data, Data::Intervention(_))));
+    assert!(frames.iter().all(|f| f.interventions.is_empty()));
 }

@@ -3,13 +3,14 @@
 //! one mission on the server's authority, and the session logs under
 //! `--data`. See `docs/hosting.md`.
 
+use crate::cmd::advisor::{AdvisorOpts, Advisors};
 use anyhow::{Context, Result};
 use clap::Args;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use usar_core::advisor::AdvisorMode;
-use usar_server::Config;
+use usar_server::{AdvisorSource, Config};
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
@@ -37,20 +38,15 @@ pub struct ServeArgs {
     /// This instance's name, the prefix of its session ids (see docs/hosting.md).
     #[arg(long)]
     pub instance: Option<String>,
-    /// The advisor every hosted session runs: rules (every rule, within its
-    /// limits) or off. `on` (gated by the learned model) needs the model,
-    /// which the server cannot run yet.
-    #[arg(long, default_value = "rules", value_parser = parse_advisor)]
+    /// The advisor every hosted session runs: on (the rules, delivered when
+    /// the learned gate expects them to help), rules (every rule, within its
+    /// limits) or off; the same conditions as the page's `&advisor=`.
+    #[arg(long, default_value = "on", value_parser = AdvisorMode::parse)]
     pub advisor: AdvisorMode,
-}
-
-fn parse_advisor(s: &str) -> Result<AdvisorMode, String> {
-    match AdvisorMode::parse(s)? {
-        AdvisorMode::On => {
-            Err("the server cannot run the learned gate yet (advisor on); use rules or off".into())
-        }
-        mode => Ok(mode),
-    }
+    /// The advisor's models; relative paths are read from the working
+    /// directory, or else from --dir.
+    #[command(flatten)]
+    pub models: AdvisorOpts,
 }
 
 pub fn run(args: &ServeArgs) -> Result<()> {
@@ -64,7 +60,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.max_speed = args.max_speed;
     config.spectate = args.spectate;
     config.instance.clone_from(&args.instance);
-    config.advisor = args.advisor;
+    config.advisor = advisor_source(args)?;
     config.verbose = true;
     let page = if args.dir.join("index.html").is_file() {
         "index.html?mode=solo&mission=saturn-a&role=medic&seed=1"
@@ -99,6 +95,34 @@ pub fn serve(config: Config, ready: impl FnOnce(SocketAddr)) -> Result<()> {
         ready(running.addr);
         running.wait().await
     })
+}
+
+/// The sessions' advisor: its models loaded once, shared by every session.
+fn advisor_source(args: &ServeArgs) -> Result<AdvisorSource> {
+    let mode = args.advisor;
+    if mode == AdvisorMode::Off {
+        return Ok(AdvisorSource::off());
+    }
+    let under_dir = |p: &Path| {
+        if p.is_relative() && !p.exists() {
+            args.dir.join(p)
+        } else {
+            p.to_path_buf()
+        }
+    };
+    let opts = AdvisorOpts {
+        advisor_forecast: under_dir(&args.models.advisor_forecast),
+        advisor_model: under_dir(&args.models.advisor_model),
+    };
+    let advisors = Advisors::load(&opts, &[mode])?;
+    // What a session will run, checked once here.
+    advisors.engine(mode)?;
+    Ok(AdvisorSource::new(mode, move || {
+        advisors
+            .engine(mode)
+            .expect("checked at start")
+            .expect("not off")
+    }))
 }
 
 pub fn static_dir(dir: &Path) -> Result<PathBuf> {

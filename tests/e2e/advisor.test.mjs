@@ -89,30 +89,29 @@ test('solo &advisor=rules: interventions in the advisor panel with the time, and
   await page.close();
 });
 
-test('solo &advisor=on before the gate model can load: everything is held back, with the reason', async () => {
+test('solo &advisor=on: the shipped gate loads after the first frame and decides', async () => {
   const errors = [];
   const page = await openPage(ADVISED + '&advisor=on', errors);
   assert.equal(await advisorMode(page), 'on');
   const lines = await playOutAndDownload(page, 'advisor-on');
-  // No gate is shipped yet (the forecast module has no WasmGate, and
-  // static/models/ no advisor-gate.onnx): the page tried, and says why it has none.
   const gate = await attr(page, '#advisor-panel', 'data-gate');
   console.log('gate', gate, await attr(page, '#advisor-panel', 'data-gate-error'));
-  assert.ok(gate === 'failed' || gate === 'ready', gate);
+  assert.equal(gate, 'ready');
   const held = subType(lines, 'Intervention:Withheld');
-  if (gate === 'failed') {
-    assert.ok(held.length >= 1, 'the rules proposed, the gate held back');
-    const why = await attr(page, '#advisor-panel', 'data-gate-error');
-    // In words: "the forecast module has no WasmGate" today, an HTTP error
-    // once the module has one but the model is missing.
-    assert.ok(why && !why.includes('\n'), `the reason is one line of words: ${why}`);
-    for (const w of held) {
-      assert.ok([NOT_LOADED, `${NOT_LOADED} (${why})`].includes(w.data.withheld), w.data.withheld);
-    }
-    assert.deepEqual(subType(lines, 'Intervention:Chat'), []);
-    assert.deepEqual(await shownInterventions(page), [], 'held-back candidates are never shown');
-  } else {
-    for (const w of held) assert.doesNotMatch(w.data.withheld, /not loaded/);
+  const reasons = held.map((w) => w.data.withheld);
+  console.log('held back', held.length, 'delivered', subType(lines, 'Intervention:Chat').length);
+  // Before the model has loaded (the mission runs at speed 1000) candidates
+  // wait with that reason; then the gate judges each one, within the limits.
+  for (const why of reasons) {
+    assert.ok(why === NOT_LOADED || why === 'no features yet' || /^rate limit: /.test(why) || /^the model expects [+-]\d+\.\d M1 from it$/.test(why), why);
+  }
+  assert.ok(reasons.some((why) => why.startsWith('the model expects')), 'the gate judged candidates');
+  // What the gate delivered to the participant is shown; nothing it held back is.
+  const shown = await shownInterventions(page);
+  const mine = subType(lines, 'Intervention:Chat').filter((g) => g.data.receivers.includes(ME));
+  if ((await page.locator('#advisor-log li').count()) < 30) assert.equal(shown.length, mine.length);
+  for (const w of held) {
+    assert.ok(!shown.some((s) => s.text.endsWith(w.data.content) && s.time === w.data.mission_timer));
   }
   assert.deepEqual(errors, []);
   await page.close();

@@ -41,8 +41,8 @@ cargo build --release -q -p usar
 lap build
 
 mkdir -p "$DATA" "$RESULTS"
-stamp "training data: usar advisor data (Saturn A-D, --episodes 4, 3 continuations, seed $SEED_DATA)"
-"$USAR" advisor data --missions saturn-a,saturn-b,saturn-c,saturn-d --episodes 4 --seed $SEED_DATA \
+stamp "training data: usar advisor data (Saturn A-D, --episodes 6, 3 continuations, seed $SEED_DATA)"
+"$USAR" advisor data --missions saturn-a,saturn-b,saturn-c,saturn-d --episodes 6 --seed $SEED_DATA \
     --continuations 3 --jobs "$JOBS" --out "$DATA/gate.npz"
 lap data
 
