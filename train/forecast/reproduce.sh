@@ -7,7 +7,9 @@
 #
 # Environment: BUDGET (seconds of training per run, default 420), JOBS
 # (simulation threads, default 2), VENV (Python venv, created when missing),
-# CARGO_TARGET_DIR (where the CLI is built), DATA (default data/forecast).
+# CARGO_TARGET_DIR (where the CLI is built), DATA (default data/forecast),
+# DESIGN2=skip (leave design 2 to train/reproduce.sh, which trains the gate
+# it needs first).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
@@ -93,11 +95,13 @@ for kind in long short; do
 done
 lap export
 
-if [ -f "$DATA/dvi.npz" ]; then
-    stamp "design 2: D_vh | D_vh+D_f -> D_vi"
-    "$PY" -m forecast.experiments design2 --data "$DATA" --budget "$BUDGET" --seed $SEED_TRAIN
+if [ "${DESIGN2:-}" = skip ]; then
+    stamp "design 2 left to the caller (DESIGN2=skip)"
+elif [ -f "$ROOT/static/models/advisor-gate.onnx" ]; then
+    stamp "design 2 (train/forecast/design2.sh): D_vi with the shipped gate"
+    USAR="$USAR" BUDGET="$BUDGET" JOBS="$JOBS" DATA="$DATA" VENV="$VENV" bash "$ROOT/train/forecast/design2.sh"
 else
-    stamp "design 2 skipped: $DATA/dvi.npz (D_vi, the advised missions) does not exist yet"
+    stamp "design 2 skipped: no advisor gate yet (train/advisor/reproduce.sh, or train/reproduce.sh for all)"
 fi
 lap design2
 
