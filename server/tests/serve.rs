@@ -454,17 +454,19 @@ async fn a_dropped_seat_is_played_by_an_ai_and_taken_back() {
     srv.abort();
 }
 
-/// When everyone has left mid-mission the session ends as aborted: its
-/// spectators are told so, and nothing ticks after it (a tick after the end
-/// used to break the session with an error instead).
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_mission_everyone_left_ends_as_aborted() {
-    let (srv, _dir) = server(Duration::from_secs(60)).await;
-    let o = short(2000, 8);
-    let (mut medic, _) = join(srv.addr, "T10", Role::Medic, &o).await;
+/// A medic alone (AI teammates) plays a mission of `steps` at speed 8 to
+/// step `until`, and a spectator starts watching; returns both and the
+/// session id.
+async fn medic_watched(
+    srv: &Running,
+    team: &str,
+    steps: u32,
+    until: u32,
+) -> (Client, Client, String) {
+    let (mut medic, _) = join(srv.addr, team, Role::Medic, &short(steps, 8)).await;
     medic.send(&ClientMsg::Start).await.unwrap();
     medic
-        .until(|m| matches!(m, ServerMsg::Delta { delta } if delta.step >= 10).then_some(()))
+        .until(|m| matches!(m, ServerMsg::Delta { delta } if delta.step >= until).then_some(()))
         .await
         .unwrap();
     let id = srv.sessions()[0].session.clone();
@@ -476,6 +478,16 @@ async fn a_mission_everyone_left_ends_as_aborted() {
         })
         .await
         .unwrap();
+    (medic, watcher, id)
+}
+
+/// When everyone has left mid-mission the session ends as aborted: its
+/// spectators are told so, and nothing ticks after it (a tick after the end
+/// used to break the session with an error instead).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_everyone_left_ends_as_aborted() {
+    let (srv, _dir) = server(Duration::from_secs(60)).await;
+    let (mut medic, mut watcher, id) = medic_watched(&srv, "T10", 2000, 10).await;
     medic.send(&ClientMsg::Leave).await.unwrap();
     let reason = watcher
         .until(|m| match m {
@@ -557,22 +569,7 @@ async fn late_inputs_are_logged_as_late() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_spectator_follows_the_log_and_cannot_act() {
     let (srv, _dir) = server(Duration::from_secs(60)).await;
-    let o = short(80, 8);
-    let (mut medic, _) = join(srv.addr, "T6", Role::Medic, &o).await;
-    medic.send(&ClientMsg::Start).await.unwrap();
-    medic
-        .until(|m| matches!(m, ServerMsg::Delta { delta } if delta.step >= 20).then_some(()))
-        .await
-        .unwrap();
-    let id = srv.sessions()[0].session.clone();
-    let mut watcher = Client::connect(srv.addr).await.unwrap();
-    watcher
-        .send(&ClientMsg::Watch {
-            protocol: PROTOCOL_VERSION,
-            session: id.clone(),
-        })
-        .await
-        .unwrap();
+    let (_medic, mut watcher, _) = medic_watched(&srv, "T6", 80, 20).await;
     let mut replayer: Option<Replayer> = None;
     let end_score = loop {
         match watcher
