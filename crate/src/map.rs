@@ -871,6 +871,14 @@ impl Mission {
                     .collect::<Result<_, _>>()?,
             });
         }
+        // The medic plus teammates: one to three players of a team of three.
+        if !(1..=3).contains(&f.critical_players) {
+            return Err(invalid(
+                file,
+                "critical_players".to_string(),
+                "must be 1, 2 or 3 (the medic and up to two teammates)",
+            ));
+        }
         let mut perturbations = Vec::new();
         for (i, p) in f.perturbations.iter().enumerate() {
             perturbations.push(match p {
@@ -1092,5 +1100,38 @@ impl Mission {
                 })
                 .collect(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::catalog::Catalog;
+
+    /// A mission asking for more players at a critical victim than a team
+    /// has (or for none) is refused, naming the file and the field.
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn critical_players_outside_one_to_three_are_refused() {
+        let text = include_str!("../../maps/missions/saturn-a.json");
+        let scenario = Catalog::shared().scenario("saturn-a", "full").unwrap();
+        let building = &scenario.building;
+        assert!(text.contains("\"critical_players\": 2"));
+        for n in [0, 4] {
+            let bad = text.replace(
+                "\"critical_players\": 2",
+                &format!("\"critical_players\": {n}"),
+            );
+            match Mission::from_json("saturn-a.json", &bad, building) {
+                Err(MapError::Invalid { file, field, .. }) => {
+                    assert_eq!(
+                        (file.as_str(), field.as_str()),
+                        ("saturn-a.json", "critical_players")
+                    );
+                }
+                other => panic!("critical_players {n}: {other:?}"),
+            }
+        }
+        assert!(Mission::from_json("saturn-a.json", text, building).is_ok());
     }
 }

@@ -508,7 +508,7 @@ mod native {
         let err = e
             .step(&[still, Action::Stabilize.index(g), still])
             .unwrap_err();
-        assert!(err.to_string().contains("one more agent"), "{err}");
+        assert!(err.to_string().contains("critical_players"), "{err}");
         walk(&mut e, 2, i4a);
         e.step(&[still, Action::Stabilize.index(g), still]).unwrap();
         assert_eq!(e.stabilized(i4a), [0, 0, 1]);

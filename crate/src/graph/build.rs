@@ -159,6 +159,7 @@ pub struct GraphMap {
     dropped: Vec<String>,
     points_regular: u32,
     points_critical: u32,
+    critical_players: u32,
 }
 
 /// Largest graph the flat tables are meant for.
@@ -760,6 +761,7 @@ impl GraphMap {
             dropped,
             points_regular: mission.points.regular,
             points_critical: mission.points.critical,
+            critical_players: mission.critical_players,
         };
         map.flatten();
         Ok(map)
@@ -881,6 +883,12 @@ impl GraphMap {
 
     pub fn dropped(&self) -> &[String] {
         &self.dropped
+    }
+
+    /// Players in the node, the medic included, that stabilizing a critical
+    /// victim takes (the mission's `critical_players`).
+    pub fn critical_players(&self) -> u32 {
+        self.critical_players
     }
 
     /// Points for evacuating a victim of type `t` to a zone of its type.

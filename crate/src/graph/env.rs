@@ -592,6 +592,13 @@ impl GraphEnv {
         self.node_agents[n as usize]
     }
 
+    /// Enough of the team is in node `n` to stabilize a critical victim:
+    /// the mission's `critical_players`, the medic included.
+    #[inline]
+    fn critical_team_at(&self, n: usize) -> bool {
+        u32::from(self.node_agents[n]) >= self.map.critical_players()
+    }
+
     #[inline]
     pub fn step_count(&self) -> u32 {
         self.step
@@ -700,10 +707,12 @@ impl GraphEnv {
                     Err("the agent is carrying a victim")
                 } else if rubble {
                     Err("rubble in this node must be cleaned first")
-                } else if u[0] + u[1] > 0 || (u[2] > 0 && self.node_agents[n] >= 2) {
+                } else if u[0] + u[1] > 0 || (u[2] > 0 && self.critical_team_at(n)) {
                     Ok(())
                 } else if u[2] > 0 {
-                    Err("a critical victim needs the medic and one more agent in the node")
+                    Err(
+                        "a critical victim needs more of the team in the node (the mission's critical_players, the medic included)",
+                    )
                 } else {
                     Err("there is no unstabilized victim in this node")
                 }
@@ -833,7 +842,7 @@ impl GraphEnv {
                 }
                 ACT_STABILIZE => {
                     let u = self.unstab[n];
-                    let t = if u[2] > 0 && self.node_agents[n] >= 2 {
+                    let t = if u[2] > 0 && self.critical_team_at(n) {
                         2
                     } else if u[0] > 0 {
                         0
@@ -963,7 +972,7 @@ impl GraphEnv {
         let stabilize = role == Role::Medic
             && hands
             && free
-            && (u[0] + u[1] > 0 || (u[2] > 0 && self.node_agents[n] >= 2));
+            && (u[0] + u[1] > 0 || (u[2] > 0 && self.critical_team_at(n)));
         let pick = self.can_carry[a] && hands && free && s[0] + s[1] + s[2] > 0;
         let evacuate = !hands && free && self.zones[n][carrying as usize - 1] > 0;
         let base = a * self.n_actions + self.g;
@@ -1276,6 +1285,52 @@ mod tests {
         let out = e.step(&[still, still, Action::Pick.index(g)]).unwrap();
         assert_eq!(out.reward, 5.0);
         assert_eq!(e.carrying(2), Some(VictimType::C));
+    }
+
+    /// The mission's `critical_players` (the medic included) is the number
+    /// of agents a critical victim's node needs: with 3, the medic and the
+    /// engineer are not enough, the whole team is.
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn critical_victims_need_the_missions_critical_players() {
+        let catalog = Catalog::builtin();
+        let mut mission = catalog.mission("saturn-a").unwrap().clone();
+        mission.critical_players = 3;
+        let region = catalog.region("right").unwrap();
+        let map = GraphMap::from_parts(
+            &catalog.building,
+            &mission,
+            region,
+            &BuildOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(map.critical_players(), 3);
+        let cfg = EnvConfig {
+            randomize: Randomize::Fixed,
+            ..EnvConfig::default()
+        };
+        let mut e = GraphEnv::new(Arc::new(map), cfg, 1).unwrap();
+        let n0: NodeIdx = 0;
+        e.unstab[0] = [0, 0, 1];
+        e.rubble[0] = 0;
+        // The medic (1) and the engineer (0) in node 0, the transporter next door.
+        let next = e.map().neighbours(n0)[0];
+        for (a, node) in [(0usize, n0), (1, n0), (2, next)] {
+            let old = e.agent_node[a] as usize;
+            e.node_roles[old][e.roles[a].index()] -= 1;
+            e.node_agents[old] -= 1;
+            e.agent_node[a] = node;
+            e.node_roles[node as usize][e.roles[a].index()] += 1;
+            e.node_agents[node as usize] += 1;
+        }
+        e.full_masks();
+        let still = Action::Still.index(e.n_nodes());
+        let stab = Action::Stabilize.index(e.n_nodes());
+        let err = e.step(&[still, stab, still]).unwrap_err();
+        assert!(err.to_string().contains("critical_players"), "{err}");
+        e.step(&[still, still, n0 as u32]).unwrap();
+        e.step(&[still, stab, still]).unwrap();
+        assert_eq!(e.unstabilized(n0), [0, 0, 0]);
     }
 
     #[test]

@@ -917,7 +917,7 @@ impl GridSim {
                 return self.refuse(i, Action::Toggle, Refusal::WrongRole);
             }
             let vt = self.victims[v as usize].victim_type;
-            if vt.is_critical() && !self.teammate_near(i, f) {
+            if vt.is_critical() && !self.enough_players_near(i, f) {
                 self.agents[i].triage_toggles = 0;
                 return self.refuse(i, Action::Toggle, Refusal::NeedsTeammate);
             }
@@ -952,15 +952,23 @@ impl GridSim {
         self.refuse(i, Action::Toggle, Refusal::Nothing)
     }
 
-    /// Is another agent within the critical radius of `victim_cell`?
-    fn teammate_near(&self, i: usize, victim_cell: CellIdx) -> bool {
+    /// Does the medic `i` have the mission's `critical_players` with it at
+    /// the critical victim in `victim_cell`: itself and, within the
+    /// critical radius of the victim, the other players it needs?
+    fn enough_players_near(&self, i: usize, victim_cell: CellIdx) -> bool {
         let (vr, vc) = self.building.row_col(victim_cell);
         let r2 = (self.config.critical_radius * self.config.critical_radius) as i64;
-        self.agents.iter().enumerate().any(|(j, a)| {
-            let (ar, ac) = self.building.row_col(a.cell);
-            let (dr, dc) = (ar as i64 - vr as i64, ac as i64 - vc as i64);
-            j != i && dr * dr + dc * dc <= r2
-        })
+        let others = self
+            .agents
+            .iter()
+            .enumerate()
+            .filter(|&(j, a)| {
+                let (ar, ac) = self.building.row_col(a.cell);
+                let (dr, dc) = (ar as i64 - vr as i64, ac as i64 - vc as i64);
+                j != i && dr * dr + dc * dc <= r2
+            })
+            .count();
+        1 + others >= self.base.mission.critical_players as usize
     }
 
     /// Can agent `i` carry victim `v`?

@@ -186,6 +186,44 @@ fn critical_victim_needs_a_teammate_within_two_cells() {
     assert_eq!(out.rewards[0], 1.0);
 }
 
+/// The mission's `critical_players` counts the medic: with 3, one teammate
+/// nearby is not enough and two are; with 1, the medic alone is.
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn critical_victims_need_the_missions_critical_players() {
+    let rows = ["##########", "#.C......#", "#........#", "##########"];
+    let with = |players| {
+        let mut sc = ascii::scenario(&rows).unwrap();
+        sc.mission.critical_players = players;
+        GridSim::with_scenario(sc, plain(), 1).unwrap()
+    };
+    let mut s = with(3);
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (1, 4, Dir::East), (2, 8, Dir::East)],
+    );
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Unstabilized);
+    assert!(matches!(
+        s.events()[0].kind,
+        EventKind::Refused {
+            reason: Refusal::NeedsTeammate,
+            ..
+        }
+    ));
+    pose(&mut s, 2, 2, 2, Dir::East);
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
+
+    let mut s = with(1);
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 8, Dir::East), (1, 8, Dir::East)],
+    );
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
+}
+
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn carry_and_evacuate_scores_only_in_the_right_zone() {
