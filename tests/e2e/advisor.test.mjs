@@ -91,7 +91,9 @@ test('solo &advisor=rules: interventions in the advisor panel with the time, and
 
 test('solo &advisor=on: the shipped gate loads after the first frame and decides', async () => {
   const errors = [];
-  const page = await openPage(ADVISED + '&advisor=on', errors);
+  // Slower than the other advisor tests, so the mission is still on when the
+  // model has loaded (at speed 1000 it is over in about a second).
+  const page = await openPage(ADVISED.replace('speed=1000', 'speed=100') + '&advisor=on', errors);
   assert.equal(await advisorMode(page), 'on');
   const lines = await playOutAndDownload(page, 'advisor-on');
   const gate = await attr(page, '#advisor-panel', 'data-gate');
