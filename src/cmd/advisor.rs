@@ -161,8 +161,9 @@ fn mission_config(id: &str, steps: Option<u32>) -> Result<GridConfig> {
     Ok(config)
 }
 
+/// The AI-team missions a command plays, and how.
 #[derive(Args, Debug)]
-pub struct DataArgs {
+pub struct PlayArgs {
     /// Missions, comma-separated.
     #[arg(
         long,
@@ -170,14 +171,6 @@ pub struct DataArgs {
         default_value = "saturn-a,saturn-b,saturn-c,saturn-d"
     )]
     pub missions: Vec<String>,
-    /// Episodes per mission; episode k of mission m uses seed + 1000 m + k.
-    #[arg(long, default_value_t = 8)]
-    pub episodes: usize,
-    #[arg(long, default_value_t = 9000)]
-    pub seed: u64,
-    /// Continuations per candidate (each a pair: with and without).
-    #[arg(long, default_value_t = 4)]
-    pub continuations: usize,
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
     /// Agent parameters (JSON); default: the built-in habits.
@@ -186,6 +179,20 @@ pub struct DataArgs {
     /// Mission steps after planning (default: the whole 15 minutes).
     #[arg(long)]
     pub mission_steps: Option<u32>,
+}
+
+#[derive(Args, Debug)]
+pub struct DataArgs {
+    #[command(flatten)]
+    pub play: PlayArgs,
+    /// Episodes per mission; episode k of mission m uses seed + 1000 m + k.
+    #[arg(long, default_value_t = 8)]
+    pub episodes: usize,
+    #[arg(long, default_value_t = 9000)]
+    pub seed: u64,
+    /// Continuations per candidate (each a pair: with and without).
+    #[arg(long, default_value_t = 4)]
+    pub continuations: usize,
     /// The `.npz` to write (its manifest goes beside it, `.manifest.json`).
     #[arg(long)]
     pub out: PathBuf,
@@ -195,13 +202,8 @@ pub struct DataArgs {
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// Missions, comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "saturn-a,saturn-b,saturn-c,saturn-d"
-    )]
-    pub missions: Vec<String>,
+    #[command(flatten)]
+    pub play: PlayArgs,
     /// Episodes per mission and condition; episode k uses seed + k under
     /// every condition (paired).
     #[arg(long, default_value_t = 100)]
@@ -212,14 +214,6 @@ pub struct EvalArgs {
     /// model, --advisor-model).
     #[arg(long, value_delimiter = ',', value_parser = AdvisorMode::parse, default_value = "off,rules,on")]
     pub conditions: Vec<AdvisorMode>,
-    #[arg(long, default_value_t = 1)]
-    pub jobs: usize,
-    /// Agent parameters (JSON); default: the built-in habits.
-    #[arg(long)]
-    pub params: Option<PathBuf>,
-    /// Mission steps after planning (default: the whole 15 minutes).
-    #[arg(long)]
-    pub mission_steps: Option<u32>,
     /// One JSON object per row instead of a Markdown table.
     #[arg(long)]
     pub json: bool,
@@ -296,24 +290,25 @@ struct KindSummary {
 }
 
 fn data(args: &DataArgs) -> Result<()> {
-    if args.episodes == 0 || args.continuations == 0 || args.jobs == 0 {
+    if args.episodes == 0 || args.continuations == 0 || args.play.jobs == 0 {
         bail!("--episodes, --continuations and --jobs must be at least 1");
     }
-    let params = read_params(args.params.as_deref())?;
+    let params = read_params(args.play.params.as_deref())?;
     let configs: Vec<GridConfig> = args
+        .play
         .missions
         .iter()
-        .map(|m| mission_config(m, args.mission_steps))
+        .map(|m| mission_config(m, args.play.mission_steps))
         .collect::<Result<_>>()?;
     let advisors = Advisors::load(&args.advisor, &[AdvisorMode::Rules])?;
     let started = Instant::now();
     let n = configs.len() * args.episodes;
     let episode_seed = |m: usize, k: usize| args.seed + 1000 * m as u64 + k as u64;
-    let per_episode = parallel(n, args.jobs, |i| {
+    let per_episode = parallel(n, args.play.jobs, |i| {
         let (m, k) = (i / args.episodes, i % args.episodes);
         let seed = episode_seed(m, k);
         measure_episode(&configs[m], &params, seed, args.continuations, &advisors)
-            .with_context(|| format!("{} seed {seed}", args.missions[m]))
+            .with_context(|| format!("{} seed {seed}", args.play.missions[m]))
     })?;
     let seconds = started.elapsed().as_secs_f64();
     let rows: Vec<(usize, &Sample)> = per_episode
@@ -385,7 +380,7 @@ fn data(args: &DataArgs) -> Result<()> {
         "input_names": input_names,
         "kinds": InterventionType::ALL.map(|t| t.name()),
         "roles": Role::ALL.map(|r| r.name()),
-        "missions": args.missions,
+        "missions": args.play.missions,
         "episodes_per_mission": args.episodes,
         "episode_seed": "seed + 1000 × mission index + episode index",
         "seed": args.seed,
@@ -398,11 +393,11 @@ fn data(args: &DataArgs) -> Result<()> {
             "base_missions": "not advised: candidates are measured, never delivered",
         },
         "params": params,
-        "mission_steps": args.mission_steps,
+        "mission_steps": args.play.mission_steps,
         "samples": rows.len(),
         "per_kind": kinds,
         "seconds": seconds,
-        "jobs": args.jobs,
+        "jobs": args.play.jobs,
     });
     let mpath = manifest_path(out);
     std::fs::write(&mpath, serde_json::to_string_pretty(&manifest)? + "\n")
@@ -452,18 +447,18 @@ pub struct EvalRow {
 }
 
 fn eval(args: &EvalArgs) -> Result<()> {
-    if args.episodes == 0 || args.jobs == 0 {
+    if args.episodes == 0 || args.play.jobs == 0 {
         bail!("--episodes and --jobs must be at least 1");
     }
-    let params = read_params(args.params.as_deref())?;
+    let params = read_params(args.play.params.as_deref())?;
     let advisors = Advisors::load(&args.advisor, &args.conditions)?;
     let mut rows = Vec::new();
-    for mission in &args.missions {
-        let config = mission_config(mission, args.mission_steps)?;
+    for mission in &args.play.missions {
+        let config = mission_config(mission, args.play.mission_steps)?;
         let mut off: Option<Vec<f64>> = None;
         let mut rules: Option<Vec<f64>> = None;
         for &condition in &args.conditions {
-            let played = parallel(args.episodes, args.jobs, |k| {
+            let played = parallel(args.episodes, args.play.jobs, |k| {
                 let seed = args.seed + k as u64;
                 play_advised(&config, &params, seed, &advisors, condition)
                     .with_context(|| format!("{mission} seed {seed} ({})", condition.name()))
