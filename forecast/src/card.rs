@@ -43,25 +43,36 @@ pub struct ModelCard {
     pub opset: Option<u32>,
 }
 
+/// Reads a card's JSON; an error names the field that is missing or wrong.
+pub(crate) fn read_card<T: serde::de::DeserializeOwned>(json: &str) -> Result<T, ForecastError> {
+    let de = &mut serde_json::Deserializer::from_str(json);
+    serde_path_to_error::deserialize(de)
+        .map_err(|e| ForecastError::Card(format!("at `{}`: {}", e.path(), e.inner())))
+}
+
+/// A card that promises `card` for `field` where this build has `expected`.
+pub(crate) fn mismatch<T>(
+    field: &'static str,
+    card: String,
+    expected: String,
+) -> Result<T, ForecastError> {
+    Err(ForecastError::CardMismatch {
+        field,
+        card,
+        expected,
+    })
+}
+
 impl ModelCard {
     /// Parses a card; an error names the field that is missing or wrong.
     pub fn parse(json: &str) -> Result<ModelCard, ForecastError> {
-        let de = &mut serde_json::Deserializer::from_str(json);
-        let card: ModelCard = serde_path_to_error::deserialize(de)
-            .map_err(|e| ForecastError::Card(format!("at `{}`: {}", e.path(), e.inner())))?;
+        let card: ModelCard = read_card(json)?;
         card.check()?;
         Ok(card)
     }
 
     /// The card's promises against the features this build computes.
     fn check(&self) -> Result<(), ForecastError> {
-        let mismatch = |field: &'static str, card: String, expected: String| {
-            Err(ForecastError::CardMismatch {
-                field,
-                card,
-                expected,
-            })
-        };
         if self.features_version != FEATURES_VERSION {
             return mismatch(
                 "features_version",

@@ -9,6 +9,7 @@
 //! what this build's core computes, so a model never reads inputs laid out
 //! differently from the ones it was trained on.
 
+use crate::card::{mismatch, read_card};
 use crate::{ForecastError, check_names, model_err, run_err};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -78,22 +79,13 @@ pub struct GateCard {
 impl GateCard {
     /// Parses a card; an error names the field that is missing or wrong.
     pub fn parse(json: &str) -> Result<GateCard, ForecastError> {
-        let de = &mut serde_json::Deserializer::from_str(json);
-        let card: GateCard = serde_path_to_error::deserialize(de)
-            .map_err(|e| ForecastError::Card(format!("at `{}`: {}", e.path(), e.inner())))?;
+        let card: GateCard = read_card(json)?;
         card.check()?;
         Ok(card)
     }
 
     /// The card's promises against the inputs this build computes.
     fn check(&self) -> Result<(), ForecastError> {
-        let mismatch = |field: &'static str, card: String, expected: String| {
-            Err(ForecastError::CardMismatch {
-                field,
-                card,
-                expected,
-            })
-        };
         if self.kind != GATE_KIND {
             return mismatch("kind", format!("{:?}", self.kind), format!("{GATE_KIND:?}"));
         }
