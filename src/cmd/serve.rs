@@ -114,7 +114,13 @@ fn advisor_source(args: &ServeArgs) -> Result<AdvisorSource> {
         advisor_forecast: under_dir(&args.models.advisor_forecast),
         advisor_model: under_dir(&args.models.advisor_model),
     };
-    let advisors = Advisors::load(&opts, &[mode])?;
+    let advisors = Advisors::load(&opts, &[mode]).with_context(|| {
+        format!(
+            "--advisor {} reads its models from static/models under the working directory or --dir; \
+             name them with --advisor-forecast and --advisor-model, or serve with --advisor off",
+            mode.name()
+        )
+    })?;
     // What a session will run, checked once here.
     advisors.engine(mode)?;
     Ok(AdvisorSource::new(mode, move || {
