@@ -23,12 +23,13 @@ FEEDFORWARD = 256
 
 
 class Normalized(nn.Module):
-    """Holds the normalization buffers shared by both architectures."""
+    """Holds the normalization buffers of `n_inputs` raw inputs and a scalar
+    target: both forecasting architectures and the advisor's gate."""
 
-    def __init__(self) -> None:
+    def __init__(self, n_inputs: int = N_FEATURES) -> None:
         super().__init__()
-        self.register_buffer("x_mean", torch.zeros(N_FEATURES))
-        self.register_buffer("x_std", torch.ones(N_FEATURES))
+        self.register_buffer("x_mean", torch.zeros(n_inputs))
+        self.register_buffer("x_std", torch.ones(n_inputs))
         self.register_buffer("y_mean", torch.zeros(()))
         self.register_buffer("y_std", torch.ones(()))
 
