@@ -23,17 +23,9 @@ SEED_DATA=9000  # parent seed of the rollout episodes
 SEED_TRAIN=1    # torch and shuffling
 SEED_SPLIT=0    # which episodes are held out for validation
 
-START=$(date +%s)
-stamp() { echo "[reproduce $(( $(date +%s) - START )) s] $*"; }
-declare -A T
-lap() { T[$1]=$(( $(date +%s) - START )); }
-
-if ! "$VENV/bin/python" -c "import torch, onnx, onnxruntime" 2>/dev/null; then
-    stamp "creating $VENV from train/forecast/requirements.txt"
-    python3 -m venv "$VENV"
-    "$VENV/bin/pip" install -q -r train/forecast/requirements.txt
-fi
-PY=$VENV/bin/python
+source "$ROOT/train/common.sh"
+stamp() { stamp_as reproduce "$*"; }
+ensure_venv "torch, onnx, onnxruntime"
 lap python
 
 stamp "building the CLI (cargo build --release -p usar)"

@@ -19,14 +19,14 @@ DATA=${DATA:-$ROOT/data/forecast}
 VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
-PY=$VENV/bin/python
 CONFIG=$ROOT/train/forecast/configs/human-standin.json
 RESULTS=$ROOT/train/forecast/results
 SEED_DVI=3000   # D_vi: episode k uses seed 3000 + k
 SEED_TRAIN=1
 
-START=$(date +%s)
-stamp() { echo "[design2 $(( $(date +%s) - START )) s] $*"; }
+source "$ROOT/train/common.sh"
+stamp() { stamp_as design2 "$*"; }
+ensure_venv "torch, onnx, onnxruntime, scipy, matplotlib"
 for f in "$DATA/dvh.npz" "$DATA/df.npz" static/models/advisor-gate.onnx; do
     [ -f "$f" ] || { echo "design2: $f is missing (run train/forecast/reproduce.sh and train/advisor/reproduce.sh first)" >&2; exit 1; }
 done

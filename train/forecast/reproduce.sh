@@ -32,17 +32,9 @@ SEED_CALIBRATE=7000 # the search in `usar calibrate`
 SEED_DF=100000      # D_f: 3000 missions of the calibrated agents
 SEED_TRAIN=1        # torch and numpy
 
-START=$(date +%s)
-stamp() { echo "[reproduce $(( $(date +%s) - START )) s] $*"; }
-declare -A T
-lap() { T[$1]=$(( $(date +%s) - START )); }
-
-if ! "$VENV/bin/python" -c "import torch, onnx, onnxruntime, scipy, matplotlib" 2>/dev/null; then
-    stamp "creating $VENV from train/forecast/requirements.txt"
-    python3 -m venv "$VENV"
-    "$VENV/bin/pip" install -q -r train/forecast/requirements.txt
-fi
-PY=$VENV/bin/python
+source "$ROOT/train/common.sh"
+stamp() { stamp_as reproduce "$*"; }
+ensure_venv "torch, onnx, onnxruntime, scipy, matplotlib"
 lap python
 
 stamp "building the CLI (cargo build --release -p usar)"
