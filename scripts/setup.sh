@@ -87,4 +87,26 @@ if $browser; then
   fi
 fi
 
+# The Python package's venv (python/): maturin and the test requirements,
+# pinned in python/requirements-test.txt. Skipped when the venv already has
+# exactly those versions.
+PY_VENV="${USAR_PY_VENV:-$HOME/.cache/usar/venv-py}"
+PY_REQS=python/requirements-test.txt
+if [ -f "$PY_REQS" ] && command -v python3 >/dev/null; then
+  s=$SECONDS
+  if [ ! -x "$PY_VENV/bin/python" ]; then
+    log "creating the Python venv $PY_VENV"
+    python3 -m venv "$PY_VENV"
+  fi
+  want=$(grep -Ev '^\s*(#|$)' "$PY_REQS" | tr 'A-Z_' 'a-z-' | sort)
+  have=$("$PY_VENV/bin/python" -m pip freeze 2>/dev/null | tr 'A-Z_' 'a-z-' | sort)
+  if [ -z "$(comm -23 <(echo "$want") <(echo "$have"))" ]; then
+    log "Python test requirements present in $PY_VENV"
+  else
+    log "installing the Python test requirements into $PY_VENV"
+    "$PY_VENV/bin/python" -m pip install -q -r "$PY_REQS"
+    log "Python requirements installed in $(since $s)"
+  fi
+fi
+
 log "done in $(since $t0)"

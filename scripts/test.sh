@@ -13,8 +13,26 @@ step "cargo clippy -- -D warnings (native, and the browser crate for wasm32)"
 cargo clippy --workspace --all-targets -- -D warnings
 cargo clippy -p usar-web --target wasm32-unknown-unknown -- -D warnings
 cargo clippy -p usar-forecast --target wasm32-unknown-unknown -- -D warnings
+# The Python package is a workspace of its own (python/Cargo.toml).
+cargo fmt --manifest-path python/Cargo.toml -- --check
+CARGO_TARGET_DIR="${USAR_PY_TARGET:-$HOME/.cache/usar/target-py}" \
+  cargo clippy --manifest-path python/Cargo.toml -- -D warnings
 step "cargo test --workspace"
 cargo test --workspace
+step "Python package: maturin develop --release, pytest python/tests"
+# Built into the venv scripts/setup.sh made; the tests replay logs that the
+# usar CLI of this tree writes, so it is built first (the e2e step below
+# reuses the build).
+cargo build -p usar
+PY_VENV="${USAR_PY_VENV:-$HOME/.cache/usar/venv-py}"
+(
+  export VIRTUAL_ENV="$PY_VENV" PATH="$PY_VENV/bin:$PATH"
+  export CARGO_TARGET_DIR="${USAR_PY_TARGET:-$HOME/.cache/usar/target-py}"
+  export USAR_BIN
+  USAR_BIN="$(realpath "$target")/debug/usar"
+  (cd python && maturin develop --release --quiet)
+  python -m pytest python/tests -q -p no:cacheprovider
+)
 step "wasm-pack test --headless --chrome crate"
 wasm-pack test --headless --chrome crate
 step "wasm-pack test --headless --chrome web"

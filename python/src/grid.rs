@@ -109,8 +109,9 @@ impl GridCore {
         Ok((out.rewards, out.score, out.done))
     }
 
-    /// `step`, then the observations and masks: (rewards, score, done, obs, masks),
-    /// obs uint8 (3, ROW, COL, 6), masks int8 (3, A). One call per PettingZoo step.
+    /// `step`, then each agent's observation and mask: (rewards, score, done,
+    /// [obs uint8 (ROW, COL, 6)] × 3, [mask int8 (A,)] × 3). One call per
+    /// PettingZoo step; every array is new (one copy of each observation).
     #[allow(clippy::type_complexity)]
     fn step_observe<'py>(
         &mut self,
@@ -120,11 +121,20 @@ impl GridCore {
         [f32; N_AGENTS],
         u32,
         bool,
-        Bound<'py, PyAny>,
-        Bound<'py, PyArray2<i8>>,
+        Vec<Bound<'py, PyAny>>,
+        Vec<Bound<'py, PyArray1<i8>>>,
     )> {
         let (r, s, d) = self.step(actions)?;
-        Ok((r, s, d, self.obs_array(py)?, self.masks(py)))
+        let mut obs = Vec::with_capacity(N_AGENTS);
+        for i in 0..N_AGENTS {
+            let a = self.dense.agent(i).to_vec().into_pyarray(py);
+            obs.push(a.reshape([self.height, self.width, CHANNELS])?.into_any());
+        }
+        let row = self.mask_row();
+        let masks = (0..N_AGENTS)
+            .map(|_| PyArray1::from_slice(py, &row))
+            .collect();
+        Ok((r, s, d, obs, masks))
     }
 
     /// Dense observations of the three agents, uint8 (3, ROW, COL, 6).

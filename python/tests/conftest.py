@@ -39,11 +39,19 @@ def find_usar_bin() -> Path | None:
     return Path(found) if found else None
 
 
+def newest_source() -> float:
+    """Modification time of the newest Rust source the CLI's simulation is built from."""
+    return max(f.stat().st_mtime for d in ("crate/src", "src") for f in (REPO / d).rglob("*.rs"))
+
+
 @pytest.fixture(scope="session")
 def usar_bin() -> Path:
     p = find_usar_bin()
     if p is None:
         pytest.skip("the usar CLI is not built (cargo build -p usar, or set USAR_BIN)")
+    # Logs of a CLI built from older rules would not replay in this build's core.
+    if not os.environ.get("USAR_BIN") and p.stat().st_mtime < newest_source():
+        pytest.skip(f"{p} is older than the sources: rebuild it (cargo build -p usar)")
     return p
 
 

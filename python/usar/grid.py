@@ -104,14 +104,17 @@ class GridEnv(ParallelEnv):
     def step(self, actions: dict[str, int]):
         if not self.agents:
             raise RuntimeError("the episode is over: call reset()")
-        acts = [int(actions.get(a, 0)) for a in self.possible_agents]
-        rewards, score, done, obs, masks = self._core.step_observe(acts)
-        live = self.agents
-        observations = self._obs(obs, masks)
-        rew = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents) if a in live}
-        terminations = dict.fromkeys(live, False)
-        truncations = dict.fromkeys(live, done)
-        infos = {a: {"score": score} for a in live}
+        names = self.possible_agents
+        get = actions.get
+        rewards, score, done, obs, masks = self._core.step_observe([int(get(a, 0)) for a in names])
+        # Every agent is live until the episode ends (by time, for all at once).
+        observations = {
+            a: {"observation": o, "action_mask": m} for a, o, m in zip(names, obs, masks)
+        }
+        rew = dict(zip(names, rewards))
+        terminations = dict.fromkeys(names, False)
+        truncations = dict.fromkeys(names, done)
+        infos = {a: {"score": score} for a in names}
         if done:
             self.agents = []
         return observations, rew, terminations, truncations, infos
