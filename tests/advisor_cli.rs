@@ -86,6 +86,8 @@ fn eval_compares_conditions_on_the_same_seeds_and_repeats_exactly() {
         "off,rules,on",
         "--mission-steps",
         "800",
+        "--seed",
+        "20000",
         "--json",
     ];
     let first = ok(&usar(&args));
@@ -111,6 +113,44 @@ fn eval_compares_conditions_on_the_same_seeds_and_repeats_exactly() {
         "{}",
         rows[2]
     );
+}
+
+#[test]
+fn without_a_seed_the_run_draws_one_prints_it_and_records_it() {
+    let args = [
+        "advisor",
+        "eval",
+        "--missions",
+        "saturn-a",
+        "--episodes",
+        "1",
+        "--conditions",
+        "off",
+        "--mission-steps",
+        "200",
+        "--json",
+    ];
+    let run = |extra: &[&str]| {
+        let out = usar(&[&args[..], extra].concat());
+        let row: serde_json::Value = serde_json::from_str(ok(&out).trim()).unwrap();
+        (row, String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (first, err) = run(&[]);
+    let seed = first["seed"].as_u64().unwrap();
+    assert!(
+        err.contains(&format!("seed {seed} (drawn from the system's entropy")),
+        "{err}"
+    );
+    let (second, _) = run(&[]);
+    assert_ne!(second["seed"], first["seed"], "two runs drew the same seed");
+    // The printed seed repeats the run.
+    let (again, err) = run(&["--seed", &seed.to_string()]);
+    assert_eq!(again, first);
+    assert!(!err.contains("entropy"), "{err}");
+    let out = usar(&[&args[..], &["--seed", "soon"]].concat());
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("neither a seed"), "{err}");
 }
 
 #[test]

@@ -31,6 +31,15 @@ pub fn rng(seed: u64) -> SimRng {
     SimRng::seed_from_u64(seed)
 }
 
+/// A parent seed from eight bytes of the operating system's entropy, for
+/// runs started without a seed (the caller reads the bytes: the core does no
+/// I/O). Seeds stay below 2^53 so JavaScript and JSON readers that parse
+/// numbers as doubles read them exactly; the run records the seed, and
+/// passing it back reproduces the run.
+pub fn parent_from_entropy(bytes: [u8; 8]) -> u64 {
+    u64::from_le_bytes(bytes) >> 11
+}
+
 /// Well-known child streams.
 pub mod stream {
     /// The environment (randomized layout, start cells, stochastic movement).
@@ -70,6 +79,15 @@ mod tests {
         assert_ne!(s.agents[0], s.agents[1]);
         assert_eq!(s, EpisodeSeeds::from_parent(7));
         assert_ne!(s, EpisodeSeeds::from_parent(8));
+    }
+
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn entropy_seeds_are_exact_as_doubles() {
+        let s = parent_from_entropy([0xff; 8]);
+        assert_eq!(s, (1u64 << 53) - 1);
+        assert_eq!(s as f64 as u64, s);
+        assert_ne!(parent_from_entropy([1, 2, 3, 4, 5, 6, 7, 8]), s);
     }
 
     #[test]

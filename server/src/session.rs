@@ -192,8 +192,7 @@ impl Setup {
         let seed = o.seed.unwrap_or_else(|| {
             let mut b = [0u8; 8];
             getrandom::fill(&mut b).expect("the operating system's random source");
-            // Seeds stay below 2^53 so JavaScript reads them exactly.
-            u64::from_le_bytes(b) >> 11
+            usar_core::seed::parent_from_entropy(b)
         });
         Ok(Setup {
             mission,

@@ -188,7 +188,8 @@ pub struct DataArgs {
     /// Episodes per mission; episode k of mission m uses seed + 1000 m + k.
     #[arg(long, default_value_t = 8)]
     pub episodes: usize,
-    #[arg(long, default_value_t = 9000)]
+    /// Parent seed (`entropy`: drawn from the system and printed).
+    #[arg(long, default_value = "entropy", value_parser = super::seed_arg)]
     pub seed: u64,
     /// Continuations per candidate (each a pair: with and without).
     #[arg(long, default_value_t = 4)]
@@ -208,7 +209,8 @@ pub struct EvalArgs {
     /// every condition (paired).
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
-    #[arg(long, default_value_t = 20_000)]
+    /// Parent seed (`entropy`: drawn from the system and printed).
+    #[arg(long, default_value = "entropy", value_parser = super::seed_arg)]
     pub seed: u64,
     /// Conditions, comma-separated (off, rules, on; `on` reads the gate
     /// model, --advisor-model).
@@ -436,6 +438,8 @@ pub struct EvalRow {
     pub mission: String,
     pub condition: &'static str,
     pub episodes: usize,
+    /// Parent seed of episode 0 (episode k plays seed + k).
+    pub seed: u64,
     pub m1: MeanCi,
     /// This condition's M1 minus no advisor's on the same seeds.
     pub m1_vs_off: Option<MeanCi>,
@@ -487,6 +491,7 @@ fn eval(args: &EvalArgs) -> Result<()> {
                 mission: mission.clone(),
                 condition: condition.name(),
                 episodes: args.episodes,
+                seed: args.seed,
                 m1: mean_ci95(&m1),
                 m1_vs_off: vs_off,
                 m1_vs_rules: vs_rules,

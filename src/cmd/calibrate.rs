@@ -58,8 +58,9 @@ pub struct CalibrateArgs {
     /// Candidate evaluations in all (the start included).
     #[arg(long, default_value_t = 40)]
     pub budget: usize,
-    /// Parent seed of the candidates' missions (seed, seed + 1, …).
-    #[arg(long, default_value_t = 100_000)]
+    /// Parent seed of the candidates' missions (seed, seed + 1, …; `entropy`:
+    /// drawn from the system and printed).
+    #[arg(long, default_value = "entropy", value_parser = super::seed_arg)]
     pub seed: u64,
     /// Worker threads.
     #[arg(long, default_value_t = 1)]

@@ -14,6 +14,9 @@ pub struct Params {
     /// The role `role=` names, if it names one (hosted play: `None` takes any
     /// free seat).
     pub role_choice: Option<Role>,
+    /// The parent seed: `seed=`, else the one [`Params::from_pairs`] is
+    /// given (the page draws it from the browser's entropy, so no two visits
+    /// replay one hand-picked mission; the session log records it).
     pub seed: u64,
     pub speed: f64,
     /// Region of graph mode (`left`, `middle`, `right`, `full`).
@@ -64,14 +67,18 @@ impl Params {
 
     /// Parses `key=value` pairs (already URL-decoded); unknown keys are ignored,
     /// bad values fall back to the defaults, except a bad `advisor` (a study
-    /// condition), which is an error the page shows.
-    pub fn from_pairs<'a>(pairs: impl IntoIterator<Item = (&'a str, &'a str)>) -> Params {
+    /// condition), which is an error the page shows. `seed` is the seed of a
+    /// URL without a valid one.
+    pub fn from_pairs<'a>(
+        pairs: impl IntoIterator<Item = (&'a str, &'a str)>,
+        seed: u64,
+    ) -> Params {
         let mut p = Params {
             mode: String::new(),
             mission: "saturn-a".to_string(),
             role: Role::Medic,
             role_choice: None,
-            seed: 1,
+            seed,
             speed: 1.0,
             region: "right".to_string(),
             team: String::new(),
@@ -98,7 +105,7 @@ impl Params {
                 "region" => p.region = v.to_string(),
                 "seed" => {
                     p.options.seed = v.parse().ok();
-                    p.seed = p.options.seed.unwrap_or(1);
+                    p.seed = p.options.seed.unwrap_or(seed);
                 }
                 "speed" => {
                     p.speed = v
@@ -138,25 +145,28 @@ mod tests {
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn params() {
-        let p = Params::from_pairs([
-            ("mode", "solo"),
-            ("mission", "saturn-b"),
-            ("role", "engineer"),
-            ("seed", "7"),
-            ("speed", "50"),
-        ]);
+        let p = Params::from_pairs(
+            [
+                ("mode", "solo"),
+                ("mission", "saturn-b"),
+                ("role", "engineer"),
+                ("seed", "7"),
+                ("speed", "50"),
+            ],
+            1,
+        );
         assert_eq!(p.mode, "solo");
         assert_eq!(p.mission, "saturn-b");
         assert_eq!(p.role, Role::Engineer);
         assert_eq!(p.role_choice, Some(Role::Engineer));
         assert_eq!((p.seed, p.speed), (7, 50.0));
-        let d = Params::from_pairs([("speed", "-3"), ("seed", "x")]);
-        assert_eq!((d.seed, d.speed, d.role), (1, 1.0, Role::Medic));
+        let d = Params::from_pairs([("speed", "-3"), ("seed", "x")], 12);
+        assert_eq!((d.seed, d.speed, d.role), (12, 1.0, Role::Medic));
         assert_eq!(d.role_choice, None);
         assert_eq!(d.options, TeamOptions::default());
         assert!(p.forecast && d.forecast, "the projection is on by default");
-        assert!(!Params::from_pairs([("forecast", "off")]).forecast);
-        assert!(Params::from_pairs([("forecast", "on")]).forecast);
+        assert!(!Params::from_pairs([("forecast", "off")], 1).forecast);
+        assert!(Params::from_pairs([("forecast", "on")], 1).forecast);
     }
 
     /// The advisor is on unless the URL says otherwise, and a value that
@@ -164,9 +174,9 @@ mod tests {
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn advisor_param() {
-        let mode = |v: &str| Params::from_pairs([("mode", "solo"), ("advisor", v)]).advisor;
+        let mode = |v: &str| Params::from_pairs([("mode", "solo"), ("advisor", v)], 1).advisor;
         assert_eq!(
-            Params::from_pairs([("mode", "solo")]).advisor,
+            Params::from_pairs([("mode", "solo")], 1).advisor,
             Ok(AdvisorMode::On)
         );
         assert_eq!(mode("off"), Ok(AdvisorMode::Off));
@@ -178,7 +188,7 @@ mod tests {
             "{bad}"
         );
         // The other parameters are read as usual.
-        let p = Params::from_pairs([("advisor", "x"), ("seed", "9"), ("role", "engineer")]);
+        let p = Params::from_pairs([("advisor", "x"), ("seed", "9"), ("role", "engineer")], 1);
         assert!(p.advisor.is_err());
         assert_eq!((p.seed, p.role), (9, Role::Engineer));
     }
@@ -188,16 +198,19 @@ mod tests {
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn hosted_play_params() {
-        let p = Params::from_pairs([
-            ("mode", "play"),
-            ("team", " E2E "),
-            ("mission", "saturn-a"),
-            ("speed", "20"),
-            ("planning", "0"),
-            ("mission_steps", "200"),
-            ("name", ""),
-            ("role", "pilot"),
-        ]);
+        let p = Params::from_pairs(
+            [
+                ("mode", "play"),
+                ("team", " E2E "),
+                ("mission", "saturn-a"),
+                ("speed", "20"),
+                ("planning", "0"),
+                ("mission_steps", "200"),
+                ("name", ""),
+                ("role", "pilot"),
+            ],
+            1,
+        );
         assert_eq!(p.team, "E2E");
         assert_eq!(p.name, "Player");
         assert_eq!(p.role_choice, None);
@@ -212,13 +225,16 @@ mod tests {
             }
         );
         assert_eq!(p.protocol, None);
-        let w = Params::from_pairs([
-            ("mode", "watch"),
-            ("session", "ab12"),
-            ("log", "/api/log"),
-            ("protocol", "1"),
-            ("speed", "0.5"),
-        ]);
+        let w = Params::from_pairs(
+            [
+                ("mode", "watch"),
+                ("session", "ab12"),
+                ("log", "/api/log"),
+                ("protocol", "1"),
+                ("speed", "0.5"),
+            ],
+            1,
+        );
         assert_eq!(w.session.as_deref(), Some("ab12"));
         assert_eq!(w.log.as_deref(), Some("/api/log"));
         assert_eq!(w.protocol, Some(1));

@@ -132,7 +132,8 @@ pub fn status(phase: &str, step: u32, text: &str) {
     dom::set_text(STATUS, text);
 }
 
-/// The page parameters of the current URL.
+/// The page parameters of the current URL; without a `seed=`, the parent
+/// seed comes from the browser's entropy (`crypto.getRandomValues`).
 pub fn url_params() -> Params {
     let search = dom::window().location().search().unwrap_or_default();
     let sp = web_sys::UrlSearchParams::new_with_str(&search).ok();
@@ -140,5 +141,25 @@ pub fn url_params() -> Params {
         .iter()
         .filter_map(|k| Some((k.to_string(), sp.as_ref()?.get(k)?)))
         .collect();
-    Params::from_pairs(vals.iter().map(|(k, v)| (k.as_str(), v.as_str())))
+    let mut b = [0u8; 8];
+    if let Ok(c) = dom::window().crypto() {
+        // Without a crypto object (never in a supported browser) the bytes
+        // stay zero: seed 0, still recorded in the log.
+        let _ = c.get_random_values_with_u8_array(&mut b);
+    }
+    let seed = usar_core::seed::parent_from_entropy(b);
+    Params::from_pairs(vals.iter().map(|(k, v)| (k.as_str(), v.as_str())), seed)
+}
+
+#[cfg(all(test, target_arch = "wasm32"))]
+mod tests {
+    #[wasm_bindgen_test::wasm_bindgen_test]
+    fn a_url_without_a_seed_draws_one_from_the_browser() {
+        let (a, b) = (super::url_params().seed, super::url_params().seed);
+        assert_ne!(a, b, "two draws gave the same seed");
+        assert!(
+            a < 1 << 53 && b < 1 << 53,
+            "seeds JavaScript cannot read exactly"
+        );
+    }
 }
