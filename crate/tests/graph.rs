@@ -65,6 +65,67 @@ fn stats_are_stable() {
     }
 }
 
+/// `RubbleCount::Thesis` gives the thesis's rubble per third (section
+/// 4.3.2), and the full building the sum of the thirds, node by node.
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn thesis_rubble_counts() {
+    use usar_core::graph::{RubbleCount, THESIS_RUBBLE};
+    let opts = BuildOptions {
+        rubble: RubbleCount::Thesis,
+        ..BuildOptions::default()
+    };
+    let got: Vec<(String, u32, usize)> = GRAPH_REGIONS
+        .iter()
+        .map(|r| {
+            let s = map("saturn-a", r, &opts).stats();
+            (s.region, s.rubble, s.rubble_nodes)
+        })
+        .collect();
+    let want = [
+        ("left", 19, 12),
+        ("middle", 22, 13),
+        ("right", 15, 13),
+        ("full", 56, 38),
+    ];
+    for (g, w) in got.iter().zip(want) {
+        assert_eq!((g.0.as_str(), g.1, g.2), w);
+    }
+    for (i, t) in THESIS_RUBBLE.iter().enumerate() {
+        assert_eq!((t.0, t.1, t.2), want[i]);
+    }
+    // The full building holds, node by node, what each third holds.
+    let full = map("saturn-a", "full", &opts);
+    for r in ["left", "middle", "right"] {
+        let third = map("saturn-a", r, &opts);
+        for (node, &units) in third.nodes().iter().zip(third.rubble()) {
+            let l = full.node_index(&node.id).unwrap();
+            assert_eq!(full.rubble()[l as usize], units, "{r} {}", node.id);
+        }
+    }
+    // The other Saturn missions get the same counts; the training mission
+    // has too little rubble, which is an error naming the field.
+    for m in ["saturn-b", "saturn-c", "saturn-d"] {
+        for (r, w) in GRAPH_REGIONS.iter().zip(want) {
+            let s = map(m, r, &opts).stats();
+            assert_eq!((s.rubble, s.rubble_nodes), (w.1, w.2), "{m} {r}");
+        }
+    }
+    let err = GraphMap::build(&Catalog::builtin(), "training", "left", &opts).unwrap_err();
+    assert!(err.to_string().contains("field `rubble`"), "{err}");
+    // Without the catalog a region the thesis does not count is an error
+    // naming the field.
+    let cat = Catalog::builtin();
+    let err = GraphMap::from_parts(
+        &cat.building,
+        cat.mission("saturn-a").unwrap(),
+        cat.region("full").unwrap(),
+        &opts,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("field `rubble`"), "{err}");
+}
+
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
 fn bad_names_are_errors() {
@@ -399,6 +460,190 @@ mod native {
         }
         f.reset(5);
         assert_eq!(per_node(&f), per_node(&f2));
+    }
+
+    /// What one layout of an episode holds, node by node: (unstabilized
+    /// victims, rubble, zones).
+    fn layout(e: &GraphEnv) -> Vec<([u8; 3], u8, [u8; 3])> {
+        (0..e.n_nodes() as NodeIdx)
+            .map(|n| (e.unstabilized(n), e.rubble(n), e.zones(n)))
+            .collect()
+    }
+
+    /// `all` and `independent` move the zones too (thesis 4.1.3): the
+    /// placement is valid (victims, rubble and zones are permuted over the
+    /// region's nodes, so every type keeps its zone and M1 max is reachable),
+    /// reproducible from the seed, and different seeds give different layouts.
+    #[test]
+    fn zones_randomized_with_contents() {
+        let cfg = |randomize| EnvConfig {
+            randomize,
+            ..EnvConfig::default()
+        };
+        for region in GRAPH_REGIONS {
+            let m = default_map(region);
+            let fixed = GraphEnv::new(Arc::clone(&m), cfg(Randomize::Fixed), 0).unwrap();
+            let mut base = layout(&fixed);
+            base.sort_unstable();
+            let multiset = |l: &[([u8; 3], u8, [u8; 3])]| {
+                let mut v: Vec<[u8; 3]> = l.iter().map(|x| x.0).collect();
+                let mut r: Vec<u8> = l.iter().map(|x| x.1).collect();
+                let mut z: Vec<[u8; 3]> = l.iter().map(|x| x.2).collect();
+                v.sort_unstable();
+                r.sort_unstable();
+                z.sort_unstable();
+                (v, r, z)
+            };
+            for level in [Randomize::All, Randomize::Independent] {
+                let mut e = GraphEnv::new(Arc::clone(&m), cfg(level), 0).unwrap();
+                let mut layouts = Vec::new();
+                let mut zones_moved = false;
+                for s in 0..12u64 {
+                    e.reset(s);
+                    let l = layout(&e);
+                    assert_eq!(multiset(&l), multiset(&base), "{region} {level:?}");
+                    if level == Randomize::All {
+                        // A node's victims, rubble and zones move together.
+                        let mut sorted = l.clone();
+                        sorted.sort_unstable();
+                        assert_eq!(sorted, base, "{region}: contents stay together");
+                    }
+                    for t in 0..3 {
+                        let victims: u32 = l.iter().map(|x| x.0[t] as u32).sum();
+                        let zones: u32 = l.iter().map(|x| x.2[t] as u32).sum();
+                        assert!(victims == 0 || zones > 0, "{region}: type {t} has a zone");
+                    }
+                    assert_eq!(e.initial_victims(), fixed.initial_victims());
+                    zones_moved |= (0..m.n_nodes()).any(|n| l[n].2 != m.zones()[n]);
+                    // Reproducible from the seed.
+                    let again = GraphEnv::new(Arc::clone(&m), cfg(level), s).unwrap();
+                    assert_eq!(layout(&again), l);
+                    assert_eq!(again.state_hash(), e.state_hash());
+                    layouts.push(l);
+                }
+                assert!(zones_moved, "{region} {level:?}: zones move");
+                layouts.sort_unstable();
+                layouts.dedup();
+                assert!(
+                    layouts.len() >= 10,
+                    "{region} {level:?}: seeds give different layouts"
+                );
+            }
+            // Under `independent` a node's rubble and zones are no longer tied
+            // to its victims in some episode.
+            let mut e = GraphEnv::new(Arc::clone(&m), cfg(Randomize::Independent), 0).unwrap();
+            let split = (0..12u64).any(|s| {
+                e.reset(s);
+                let mut l = layout(&e);
+                l.sort_unstable();
+                l != base
+            });
+            assert!(split, "{region}: independent permutations");
+        }
+        // The greedy team finds moved zones by exploring and still rescues
+        // everyone in the left region.
+        let m = default_map("left");
+        let ev = policy::evaluate(
+            &m,
+            &cfg(Randomize::All),
+            &mut GreedyPolicy::new(Knowledge::Observed),
+            10,
+            3,
+        )
+        .unwrap();
+        assert_eq!(ev.m1_mean, m.m1_max() as f64);
+    }
+
+    /// Per-agent rewards (equation 4.13): under `own` each event's reward goes
+    /// to the agent that acted (cleaning to the engineer, stabilizing to the
+    /// medic, picking up and evacuating to the carrier), the helper of a
+    /// critical victim earns nothing, and the agents' rewards add up to the
+    /// team reward; under `shared` every agent gets the team reward.
+    #[test]
+    fn per_agent_rewards() {
+        use usar_core::graph::AgentRewards;
+        use usar_core::graph::policy::TeamPolicy;
+        for region in ["left", "right"] {
+            let m = default_map(region);
+            for (mode, carry) in [
+                (AgentRewards::Own, false),
+                (AgentRewards::Own, true),
+                (AgentRewards::Shared, false),
+            ] {
+                let cfg = EnvConfig {
+                    agent_rewards: mode,
+                    all_roles_carry: carry,
+                    ..EnvConfig::default()
+                };
+                let mut e = GraphEnv::new(Arc::clone(&m), cfg, 3).unwrap();
+                let mut greedy = GreedyPolicy::new(Knowledge::Oracle);
+                let mut rng = seed::rng(7);
+                let mut actions = vec![0u32; 3];
+                let mut earned_by = [[0.0f64; 3]; 3]; // [agent][clean, stabilize, carry]
+                for episode in 0..4u64 {
+                    e.reset(seed::child_seed(5, episode));
+                    greedy.reset(&e);
+                    let mut totals = [0.0f64; 3];
+                    assert!(e.agent_rewards().iter().all(|&r| r == 0.0));
+                    while !e.is_done() {
+                        // Mostly greedy, sometimes random, so that every kind of
+                        // event happens and not always to the same agent.
+                        if rng.random_range(0..4u32) == 0 {
+                            actions = random_valid(&e, &mut rng);
+                        } else {
+                            greedy.act(&e, &mut actions);
+                        }
+                        let out = e.step(&actions).unwrap();
+                        assert_eq!(out.agent_rewards(), e.agent_rewards());
+                        assert_eq!(out.agent_rewards().len(), 3);
+                        let mut own = [0.0f32; 3];
+                        for ev in e.events() {
+                            own[ev.agent as usize] += ev.reward;
+                            let role = e.role(ev.agent as usize);
+                            let k = match ev.kind {
+                                EventKind::RubbleCleared => {
+                                    assert_eq!(role, Role::Engineer);
+                                    0
+                                }
+                                EventKind::Stabilized(_) => {
+                                    assert_eq!(role, Role::Medic);
+                                    1
+                                }
+                                EventKind::PickedUp(_) | EventKind::Evacuated(_) => 2,
+                            };
+                            earned_by[ev.agent as usize][k] += ev.reward as f64;
+                        }
+                        match mode {
+                            AgentRewards::Own => {
+                                assert_eq!(out.agent_rewards(), &own[..]);
+                                let sum: f32 = out.agent_rewards().iter().sum();
+                                assert_eq!(sum, out.reward);
+                            }
+                            AgentRewards::Shared => {
+                                assert!(out.agent_rewards().iter().all(|&r| r == out.reward));
+                            }
+                        }
+                        for (t, &r) in totals.iter_mut().zip(out.agent_rewards()) {
+                            *t += r as f64;
+                        }
+                    }
+                    for (a, t) in totals.iter().enumerate() {
+                        assert!((e.episode_agent_rewards()[a] as f64 - t).abs() < 1e-3);
+                    }
+                }
+                if mode == AgentRewards::Own {
+                    // The engineer (0) earned by cleaning, the medic (1) by
+                    // stabilizing, and without all_roles_carry only the
+                    // transporter (2) by carrying.
+                    assert!(
+                        earned_by[0][0] > 0.0 && earned_by[1][1] > 0.0 && earned_by[2][2] > 0.0
+                    );
+                    if !carry {
+                        assert_eq!(earned_by[0][2] + earned_by[1][2], 0.0);
+                    }
+                }
+            }
+        }
     }
 
     #[test]

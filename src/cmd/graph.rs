@@ -69,6 +69,9 @@ pub enum RubbleArg {
     Separating,
     Piles,
     Blocks,
+    /// The thesis's counts per region (left 19 in 12 nodes, middle 22 in 13,
+    /// right 15 in 13), placed on the mission's rubble.
+    Thesis,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -76,6 +79,10 @@ pub enum RandomizeArg {
     Fixed,
     Victims,
     Contents,
+    /// Victims, rubble and zones moved together, node by node.
+    All,
+    /// Victims, rubble and zones each moved by their own permutation.
+    Independent,
 }
 
 impl MapArgs {
@@ -87,6 +94,7 @@ impl MapArgs {
                 RubbleArg::Separating => RubbleCount::Separating,
                 RubbleArg::Piles => RubbleCount::Piles,
                 RubbleArg::Blocks => RubbleCount::Blocks,
+                RubbleArg::Thesis => RubbleCount::Thesis,
             },
         }
     }
@@ -140,6 +148,8 @@ pub fn run(cmd: GraphCommand) -> Result<()> {
                     RandomizeArg::Fixed => Randomize::Fixed,
                     RandomizeArg::Victims => Randomize::Victims,
                     RandomizeArg::Contents => Randomize::Contents,
+                    RandomizeArg::All => Randomize::All,
+                    RandomizeArg::Independent => Randomize::Independent,
                 },
                 all_roles_carry,
                 max_steps,

@@ -48,7 +48,20 @@ pub enum RubbleCount {
     Piles,
     /// One unit per gravel block (the sum of rubble heights).
     Blocks,
+    /// The thesis's counts per region ([`THESIS_RUBBLE`]: left 19 units in 12
+    /// nodes, middle 22 in 13, right 15 in 13), placed on the mission's
+    /// rubble: in each third the nodes are ranked by separating piles, then by
+    /// gravel blocks (then by node order), the first K are blocked with one
+    /// unit each, and the remaining units are shared among them in proportion
+    /// to their blocks (largest remainder, ties by node order). Any other
+    /// region (`full`) holds, node by node, what its node's third holds.
+    Thesis,
 }
+
+/// The thesis's rubble per region (section 4.3.2): region, rubble units,
+/// nodes blocked. Used by [`RubbleCount::Thesis`].
+pub const THESIS_RUBBLE: [(&str, u32, usize); 3] =
+    [("left", 19, 12), ("middle", 22, 13), ("right", 15, 13)];
 
 /// Options of the graph construction.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -567,7 +580,30 @@ impl GraphMap {
     ) -> Result<GraphMap, GraphError> {
         let m = catalog.mission(mission)?;
         let r = catalog.region(region)?;
-        GraphMap::from_parts(&catalog.building, m, r, opts)
+        if opts.rubble != RubbleCount::Thesis || THESIS_RUBBLE.iter().any(|t| t.0 == r.id) {
+            return GraphMap::from_parts(&catalog.building, m, r, opts);
+        }
+        // The thesis counts only its thirds: every node takes its third's units.
+        let mut map = GraphMap::from_parts(
+            &catalog.building,
+            m,
+            r,
+            &BuildOptions {
+                rubble: RubbleCount::Separating,
+                ..opts.clone()
+            },
+        )?;
+        map.options.rubble = RubbleCount::Thesis;
+        map.rubble.fill(0);
+        for (third, _, _) in THESIS_RUBBLE {
+            let t = GraphMap::from_parts(&catalog.building, m, catalog.region(third)?, opts)?;
+            for (node, &units) in t.nodes.iter().zip(&t.rubble) {
+                if let Some(l) = map.node_index(&node.id) {
+                    map.rubble[l as usize] = units;
+                }
+            }
+        }
+        Ok(map)
     }
 
     /// The graph of `region` for a mission resolved against the whole `building`
@@ -676,13 +712,41 @@ impl GraphMap {
             }
         }
         // Rubble, counted on the whole building so that regions agree with it.
-        let mut rubble = vec![0u8; g];
-        for (owner, units) in rubble_units(b, mission, &p, opts.rubble) {
-            let l = local[owner as usize];
-            if l != NO_NODE {
-                rubble[l as usize] = rubble[l as usize].saturating_add(units.min(255) as u8);
+        let per_node = |rule: RubbleCount| {
+            let mut units_at = vec![0u32; g];
+            for (owner, units) in rubble_units(b, mission, &p, rule) {
+                let l = local[owner as usize];
+                if l != NO_NODE {
+                    units_at[l as usize] += units;
+                }
             }
-        }
+            units_at
+        };
+        let rubble: Vec<u8> = if opts.rubble == RubbleCount::Thesis {
+            let Some(&(_, units, blocked)) = THESIS_RUBBLE.iter().find(|t| t.0 == region.id) else {
+                return Err(GraphError::Config {
+                    field: "rubble".to_string(),
+                    message: format!(
+                        "`thesis` gives counts for left, middle and right only, not `{}` (GraphMap::build derives other regions from those three)",
+                        region.id
+                    ),
+                });
+            };
+            let sep = per_node(RubbleCount::Separating);
+            let blocks = per_node(RubbleCount::Blocks);
+            thesis_rubble(&sep, &blocks, units, blocked).ok_or_else(|| GraphError::Config {
+                field: "rubble".to_string(),
+                message: format!(
+                    "`thesis` needs {blocked} nodes with rubble in region `{}`, the mission has fewer",
+                    region.id
+                ),
+            })?
+        } else {
+            per_node(opts.rubble)
+                .into_iter()
+                .map(|u| u.min(255) as u8)
+                .collect()
+        };
         // Zones.
         let zone_node = |rect: &crate::map::Rect| -> Option<NodeIdx> {
             let mut counts = BTreeMap::new();
@@ -948,6 +1012,35 @@ impl GraphMap {
     }
 }
 
+/// [`RubbleCount::Thesis`]'s placement of `units` rubble units on `blocked`
+/// nodes, from each node's separating piles and gravel blocks; `None` when
+/// fewer than `blocked` nodes hold rubble.
+fn thesis_rubble(sep: &[u32], blocks: &[u32], units: u32, blocked: usize) -> Option<Vec<u8>> {
+    use std::cmp::Reverse;
+    let mut order: Vec<usize> = (0..blocks.len()).filter(|&i| blocks[i] > 0).collect();
+    if order.len() < blocked || (units as usize) < blocked {
+        return None;
+    }
+    order.sort_by_key(|&i| (Reverse(sep[i]), Reverse(blocks[i]), i));
+    let chosen = &order[..blocked];
+    let mut out = vec![0u32; blocks.len()];
+    let extra = u64::from(units) - blocked as u64;
+    let total: u64 = chosen.iter().map(|&i| u64::from(blocks[i])).sum();
+    let mut given = 0;
+    let mut remainders = Vec::with_capacity(blocked);
+    for &i in chosen {
+        let q = extra * u64::from(blocks[i]);
+        out[i] = 1 + (q / total) as u32;
+        given += q / total;
+        remainders.push((q % total, i));
+    }
+    remainders.sort_by_key(|&(r, i)| (Reverse(r), i));
+    for &(_, i) in remainders.iter().take((extra - given) as usize) {
+        out[i] += 1;
+    }
+    Some(out.into_iter().map(|u| u.min(255) as u8).collect())
+}
+
 /// `(owner node, units)` for each rubble pile of the whole building, in the
 /// order of each pile's first cell.
 fn rubble_units(
@@ -964,7 +1057,7 @@ fn rubble_units(
     };
     // Free-floor components.
     let mut free_comp = vec![u32::MAX; n];
-    if rule == RubbleCount::Separating {
+    if matches!(rule, RubbleCount::Separating | RubbleCount::Thesis) {
         let mut k = 0;
         for s in 0..n as CellIdx {
             if !is_free(s) || free_comp[s as usize] != u32::MAX {
@@ -1017,7 +1110,8 @@ fn rubble_units(
         let units = match rule {
             RubbleCount::Piles => 1,
             RubbleCount::Blocks => pile.iter().map(|&c| m.rubble[c as usize] as u32).sum(),
-            RubbleCount::Separating => {
+            // `Thesis` is placed from the separating piles (and blocks) by its caller.
+            RubbleCount::Separating | RubbleCount::Thesis => {
                 let mut touch = BTreeSet::new();
                 for &c in &pile {
                     for o in neighbours4(b, c) {

@@ -54,6 +54,14 @@ pub const MAX_AGENTS: usize = 16;
 use crate::role::Role;
 
 /// What changes between episodes (start nodes are always random).
+///
+/// The thesis (section 4.1.3) randomizes the rubble, the victims and the
+/// evacuation zones every episode, and its experiments (section 4.3.2)
+/// permute the rooms' contents; its node features count zones among a
+/// node's contents. [`All`](Randomize::All) is that reading;
+/// [`Contents`](Randomize::Contents), the default, keeps the zones where the
+/// map has them (the zones are then part of the known building, which makes
+/// the baselines' and earlier results comparable).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Randomize {
@@ -64,9 +72,50 @@ pub enum Randomize {
     /// The contents of the nodes (victims and rubble together) moved by one
     /// random permutation of the nodes; zones stay.
     Contents,
+    /// Everything a node holds (victims, rubble and evacuation zones) moved
+    /// together by one random permutation of the nodes: a room keeps its
+    /// contents, zones included, and lands somewhere else.
+    All,
+    /// Victims, rubble and zones each moved by a permutation of their own
+    /// (drawn in that order): a node's victims stay together, but nothing ties
+    /// them to the node's rubble or zones any more.
+    Independent,
 }
 
-/// Reward per event (shared by the team).
+impl Randomize {
+    /// The evacuation zones move between episodes (so they are hidden state,
+    /// not part of the known building).
+    pub fn moves_zones(self) -> bool {
+        matches!(self, Randomize::All | Randomize::Independent)
+    }
+}
+
+/// Who earns a step's rewards: the per-agent rewards r^(t,i) of the
+/// thesis's TD error (equation 4.13). The team reward
+/// ([`StepOutcome::reward`]) is the same under both.
+///
+/// The default is [`Own`](AgentRewards::Own) because the thesis says so: the
+/// TD error is computed per agent from its own reward, and evacuation points
+/// reach "only" the reward of the participant who transported the victim,
+/// the other rows of its reward table going to whoever did the task
+/// (section 3.2, table 3.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentRewards {
+    /// Each event's reward goes to the agent that acted: `rubble_cleared` to
+    /// the engineer that cleaned, `*_stabilized` to the medic that stabilized
+    /// (for a critical victim, the teammates whose presence it needed earn
+    /// nothing: the thesis's table rewards the medic only), `*_picked_up` to
+    /// the agent that picked the victim up and `*_evacuated` to the carrier
+    /// that evacuated it. The agents' rewards sum to the team reward.
+    #[default]
+    Own,
+    /// Every agent receives the whole team reward of the step.
+    Shared,
+}
+
+/// Reward per event. The team reward of a step is the sum over its events;
+/// [`AgentRewards`] says which agent earns each.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Rewards {
@@ -105,6 +154,9 @@ pub struct EnvConfig {
     pub all_roles_carry: bool,
     pub randomize: Randomize,
     pub rewards: Rewards,
+    /// Who earns the rewards in the per-agent rewards
+    /// ([`StepOutcome::agent_rewards`], [`VecEnv::agent_rewards`](super::VecEnv::agent_rewards)).
+    pub agent_rewards: AgentRewards,
 }
 
 impl Default for EnvConfig {
@@ -115,6 +167,7 @@ impl Default for EnvConfig {
             all_roles_carry: false,
             randomize: Randomize::Contents,
             rewards: Rewards::default(),
+            agent_rewards: AgentRewards::Own,
         }
     }
 }
@@ -261,6 +314,7 @@ pub struct EpisodeStats {
 /// The result of a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutcome {
+    /// The team reward: the sum of the rewards of the step's events.
     pub reward: f32,
     /// `terminated || truncated`.
     pub done: bool,
@@ -268,6 +322,17 @@ pub struct StepOutcome {
     pub terminated: bool,
     /// The step limit was reached.
     pub truncated: bool,
+    agent_rewards: [f32; MAX_AGENTS],
+    n_agents: u8,
+}
+
+impl StepOutcome {
+    /// Each agent's reward of the step, in agent order (per
+    /// [`EnvConfig::agent_rewards`]).
+    #[inline]
+    pub fn agent_rewards(&self) -> &[f32] {
+        &self.agent_rewards[..self.n_agents as usize]
+    }
 }
 
 /// Buffer shapes of one environment (see the module documentation).
@@ -398,6 +463,9 @@ pub struct GraphEnv {
     initial: [u32; 3],
     stats: EpisodeStats,
     events: Vec<Event>,
+    /// Per-agent rewards of the last step and summed over the episode.
+    agent_rw: [f32; MAX_AGENTS],
+    episode_agent_rw: [f32; MAX_AGENTS],
     seeds: EpisodeSeeds,
     // Masks (always current) and the node each agent's navigation bits are for.
     mask: Vec<u8>,
@@ -450,6 +518,8 @@ impl GraphEnv {
             initial: [0; 3],
             stats: EpisodeStats::default(),
             events: Vec::with_capacity(4 * n),
+            agent_rw: [0.0; MAX_AGENTS],
+            episode_agent_rw: [0.0; MAX_AGENTS],
             seeds: EpisodeSeeds::from_parent(seed),
             mask: vec![0; n * (g + N_SPECIAL)],
             mask_node: vec![0; n],
@@ -478,24 +548,44 @@ impl GraphEnv {
         self.stab.fill([0; 3]);
         self.node_roles.fill([0; 3]);
         self.node_agents.fill(0);
-        self.zones.copy_from_slice(map.zones());
         for p in self.scratch_perm.iter_mut().enumerate() {
             *p.1 = p.0 as NodeIdx;
         }
         self.scratch_types.clear();
         self.scratch_types
             .extend(map.victims().iter().map(|&(_, t)| t));
-        match self.cfg.randomize {
+        let randomize = self.cfg.randomize;
+        match randomize {
             Randomize::Fixed => {}
             Randomize::Victims => self.scratch_types.shuffle(&mut rng),
-            Randomize::Contents => self.scratch_perm.shuffle(&mut rng),
+            Randomize::Contents | Randomize::All | Randomize::Independent => {
+                self.scratch_perm.shuffle(&mut rng)
+            }
         }
+        // Node `i`'s victims go to `perm[i]`; with `Independent` the rubble
+        // and then the zones get permutations of their own.
         for (i, &(node, _)) in map.victims().iter().enumerate() {
             let t = self.scratch_types[i];
             self.unstab[self.scratch_perm[node as usize] as usize][t.index()] += 1;
         }
+        if randomize == Randomize::Independent {
+            self.scratch_perm.shuffle(&mut rng);
+        }
         for (i, &r) in map.rubble().iter().enumerate() {
             self.rubble[self.scratch_perm[i] as usize] = r;
+        }
+        match randomize {
+            Randomize::All | Randomize::Independent => {
+                if randomize == Randomize::Independent {
+                    self.scratch_perm.shuffle(&mut rng);
+                }
+                for (i, &z) in map.zones().iter().enumerate() {
+                    self.zones[self.scratch_perm[i] as usize] = z;
+                }
+            }
+            Randomize::Fixed | Randomize::Victims | Randomize::Contents => {
+                self.zones.copy_from_slice(map.zones())
+            }
         }
         for a in 0..self.n {
             let node = rng.random_range(0..g as u32) as NodeIdx;
@@ -513,6 +603,8 @@ impl GraphEnv {
         self.done = false;
         self.stats = EpisodeStats::default();
         self.events.clear();
+        self.agent_rw = [0.0; MAX_AGENTS];
+        self.episode_agent_rw = [0.0; MAX_AGENTS];
         self.synced = false;
         self.full_masks();
     }
@@ -581,7 +673,8 @@ impl GraphEnv {
         self.rubble[n as usize]
     }
 
-    /// Evacuation zones in node `n` by type (fixed for the episode).
+    /// Evacuation zones in node `n` by type (fixed for the episode; where they
+    /// are depends on [`Randomize`]).
     #[inline]
     pub fn zones(&self, n: NodeIdx) -> [u8; 3] {
         self.zones[n as usize]
@@ -628,6 +721,17 @@ impl GraphEnv {
         &self.events
     }
 
+    /// Each agent's reward of the last step (zeros after a reset), as in
+    /// [`StepOutcome::agent_rewards`].
+    pub fn agent_rewards(&self) -> &[f32] {
+        &self.agent_rw[..self.n]
+    }
+
+    /// Each agent's rewards summed over the episode so far.
+    pub fn episode_agent_rewards(&self) -> &[f32] {
+        &self.episode_agent_rw[..self.n]
+    }
+
     pub fn seeds(&self) -> EpisodeSeeds {
         self.seeds
     }
@@ -658,6 +762,8 @@ impl GraphEnv {
                 self.rubble[n],
                 self.node_agents[n],
             ]));
+            let z = self.zones[n];
+            eat(u64::from_le_bytes([z[0], z[1], z[2], 0, 0, 0, 0, 1]));
         }
         for a in 0..self.n {
             eat(((self.agent_node[a] as u64) << 8) | self.carrying[a] as u64);
@@ -800,6 +906,7 @@ impl GraphEnv {
 
     #[inline]
     fn event(&mut self, a: usize, n: usize, kind: EventKind, reward: f32, points: u32) {
+        self.agent_rw[a] += reward;
         self.events.push(Event {
             step: self.step,
             agent: a as u8,
@@ -815,6 +922,7 @@ impl GraphEnv {
     /// whose object an earlier agent used up in the same step does nothing.
     pub(super) fn apply(&mut self, actions: &[u32]) -> StepOutcome {
         self.events.clear();
+        self.agent_rw = [0.0; MAX_AGENTS];
         let g = self.g as u32;
         let r = &self.cfg.rewards;
         let (rw_rubble, rw_stab_r, rw_stab_c, rw_pick_r, rw_pick_c, rw_evac_r, rw_evac_c) = (
@@ -906,6 +1014,12 @@ impl GraphEnv {
         self.step += 1;
         self.stats.steps = self.step;
         self.stats.total_reward += reward;
+        if self.cfg.agent_rewards == AgentRewards::Shared {
+            self.agent_rw[..self.n].fill(reward);
+        }
+        for a in 0..self.n {
+            self.episode_agent_rw[a] += self.agent_rw[a];
+        }
         let terminated = self.remaining == 0;
         let truncated = !terminated && self.step >= self.cfg.max_steps;
         self.done = terminated || truncated;
@@ -919,6 +1033,8 @@ impl GraphEnv {
             done: self.done,
             terminated,
             truncated,
+            agent_rewards: self.agent_rw,
+            n_agents: self.n as u8,
         }
     }
 

@@ -12,7 +12,8 @@
 //!   arrays: CSR adjacency, a distance and a next-hop table) and the initial
 //!   contents of each node.
 //! * [`GraphEnv`] (module `env`) steps one episode: the joint action of the
-//!   team in, team reward and `done` out; observations, the global state and
+//!   team in; the team reward, each agent's own reward (equation 4.13 of the
+//!   thesis, [`AgentRewards`]) and `done` out; observations, the global state and
 //!   action masks are written into flat `f32`/`u8` buffers with documented
 //!   shapes, incrementally (no allocation per step).
 //! * [`VecEnv`] (module `vec_env`) steps many environments in one call.
@@ -25,11 +26,13 @@ mod vec_env;
 
 pub use build::{
     BuildOptions, GraphError, GraphMap, GraphStats, NO_NODE, Node, NodeIdx, NodeKind, RubbleCount,
+    THESIS_RUBBLE,
 };
 pub use env::{
-    ACT_CLEAN, ACT_EVACUATE, ACT_PICK, ACT_STABILIZE, ACT_STILL, AGENT_FEATURES, Action, EnvConfig,
-    EpisodeStats, Event, EventKind, F_AGENTS, F_RUBBLE, F_STABILIZED, F_UNSTABILIZED, F_ZONES,
-    GraphEnv, NODE_FEATURES, Obs, ObsMut, ObsShapes, Randomize, Rewards, StepError, StepOutcome,
+    ACT_CLEAN, ACT_EVACUATE, ACT_PICK, ACT_STABILIZE, ACT_STILL, AGENT_FEATURES, Action,
+    AgentRewards, EnvConfig, EpisodeStats, Event, EventKind, F_AGENTS, F_RUBBLE, F_STABILIZED,
+    F_UNSTABILIZED, F_ZONES, GraphEnv, NODE_FEATURES, Obs, ObsMut, ObsShapes, Randomize, Rewards,
+    StepError, StepOutcome,
 };
 pub use vec_env::VecEnv;
 

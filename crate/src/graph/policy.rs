@@ -158,8 +158,10 @@ pub enum Knowledge {
     Oracle,
     /// What the team has seen: a node's victims and rubble are known once an
     /// agent has stood in it (the team shares its observations; the last seen
-    /// contents are remembered). Zones are known from the map. Unknown nodes
-    /// are explored, nearest first.
+    /// contents are remembered). Zones are known from the map, unless the
+    /// randomization level moves them ([`Randomize::moves_zones`](super::Randomize::moves_zones)):
+    /// then they too are known once seen. Unknown nodes are explored, nearest
+    /// first.
     Observed,
 }
 
@@ -173,6 +175,7 @@ pub struct GreedyPolicy {
     unstab: Vec<[u8; 3]>,
     stab: Vec<[u8; 3]>,
     rubble: Vec<u8>,
+    zones: Vec<[u8; 3]>,
     claimed: Vec<bool>,
 }
 
@@ -186,6 +189,7 @@ impl GreedyPolicy {
             unstab: Vec::new(),
             stab: Vec::new(),
             rubble: Vec::new(),
+            zones: Vec::new(),
             claimed: Vec::new(),
         }
     }
@@ -198,6 +202,7 @@ impl GreedyPolicy {
             p.unstab[i] = env.unstabilized(v);
             p.stab[i] = env.stabilized(v);
             p.rubble[i] = env.rubble(v);
+            p.zones[i] = env.zones(v);
         };
         match self.knowledge {
             Knowledge::Oracle => {
@@ -241,6 +246,17 @@ impl TeamPolicy for GreedyPolicy {
         self.unstab = vec![[0; 3]; g];
         self.stab = vec![[0; 3]; g];
         self.rubble = vec![0; g];
+        // Zones that stay where the map has them are part of the known
+        // building; zones that move are found like victims.
+        self.zones = (0..g as NodeIdx)
+            .map(|v| {
+                if self.knowledge == Knowledge::Oracle || !env.config().randomize.moves_zones() {
+                    env.zones(v)
+                } else {
+                    [0; 3]
+                }
+            })
+            .collect();
         self.claimed = vec![false; g];
     }
 
@@ -264,7 +280,13 @@ impl TeamPolicy for GreedyPolicy {
         self.target.fill(None);
         self.helper.fill(None);
         self.claimed.fill(false);
-        let (known, unstab, stab, rubble) = (&self.known, &self.unstab, &self.stab, &self.rubble);
+        let (known, unstab, stab, rubble, zones) = (
+            &self.known,
+            &self.unstab,
+            &self.stab,
+            &self.rubble,
+            &self.zones,
+        );
         let claimed = &mut self.claimed;
         // The nearest unknown node nobody else is exploring.
         let mut explore = |from: NodeIdx| {
@@ -341,7 +363,7 @@ impl TeamPolicy for GreedyPolicy {
                                 })
                             })
                             .or_else(|| {
-                                nearest(map, here, |v| has_rubble(v) && sum3(env.zones(v)) > 0)
+                                nearest(map, here, |v| has_rubble(v) && sum3(zones[v as usize]) > 0)
                             })
                             .or_else(|| nearest(map, here, has_rubble))
                             .or_else(|| explore(here))
@@ -354,9 +376,10 @@ impl TeamPolicy for GreedyPolicy {
                         if can(a, ACT_EVACUATE) {
                             special(ACT_EVACUATE)
                         } else {
-                            let zone = |v: NodeIdx| env.zones(v)[t.index()] > 0;
+                            let zone = |v: NodeIdx| zones[v as usize][t.index()] > 0;
                             let z = nearest(map, here, |v| zone(v) && rubble_at(v) == 0)
-                                .or_else(|| nearest(map, here, zone));
+                                .or_else(|| nearest(map, here, zone))
+                                .or_else(|| explore(here));
                             toward(here, z)
                         }
                     } else if can(a, ACT_PICK) {

@@ -3,7 +3,9 @@
 //! Buffers are the per-environment buffers of [`GraphEnv`](super::GraphEnv)
 //! stacked along a leading axis E: `graph` E × N × G × (F + 1), `agent`
 //! E × N × 6, `agent_id` E × N × N, `mask` E × N × A (`u8`), `state_graph`
-//! E × G × (F + N), `state_agent` E × N × 6, `rewards` E, `dones` E (`u8`).
+//! E × G × (F + N), `state_agent` E × N × 6, `rewards` E (the team
+//! reward), `agent_rewards` E × N (each agent's reward, per
+//! [`EnvConfig::agent_rewards`]), `dones` E (`u8`).
 //! Actions come in as a flat E × N slice.
 //!
 //! Seeds: environment `i`'s `k`-th episode has parent seed
@@ -32,6 +34,7 @@ pub struct VecEnv {
     state_graph: Vec<f32>,
     state_agent: Vec<f32>,
     rewards: Vec<f32>,
+    agent_rewards: Vec<f32>,
     dones: Vec<u8>,
     /// Stats of each environment's last finished episode.
     finished: Vec<Option<EpisodeStats>>,
@@ -75,6 +78,7 @@ impl VecEnv {
             state_graph: vec![0.0; n_envs * lens[4]],
             state_agent: vec![0.0; n_envs * lens[5]],
             rewards: vec![0.0; n_envs],
+            agent_rewards: vec![0.0; n_envs * shapes.agent[0]],
             dones: vec![0; n_envs],
             finished: vec![None; n_envs],
             envs,
@@ -157,6 +161,7 @@ impl VecEnv {
         for i in 0..self.envs.len() {
             let out = self.envs[i].apply(&actions[i * n..(i + 1) * n]);
             self.rewards[i] = out.reward;
+            self.agent_rewards[i * n..(i + 1) * n].copy_from_slice(out.agent_rewards());
             self.dones[i] = out.done as u8;
             if out.done {
                 self.finished[i] = Some(self.envs[i].stats().clone());
@@ -194,8 +199,15 @@ impl VecEnv {
         &self.state_agent
     }
 
+    /// The team reward of each environment's last step, E.
     pub fn rewards(&self) -> &[f32] {
         &self.rewards
+    }
+
+    /// Each agent's reward of the last step, E × N row-major
+    /// (`agent_rewards()[i * N + a]`), per [`EnvConfig::agent_rewards`].
+    pub fn agent_rewards(&self) -> &[f32] {
+        &self.agent_rewards
     }
 
     pub fn dones(&self) -> &[u8] {
@@ -262,7 +274,7 @@ mod tests {
             }
             v.step(&acts).unwrap();
             for (i, e) in singles.iter_mut().enumerate() {
-                e.step(&acts[i * 3..(i + 1) * 3]).unwrap();
+                let out = e.step(&acts[i * 3..(i + 1) * 3]).unwrap();
                 let o: Obs = e.new_obs();
                 let l = v.shapes().lens();
                 assert_eq!(&v.obs_graph()[i * l[0]..(i + 1) * l[0]], &o.graph[..]);
@@ -272,6 +284,8 @@ mod tests {
                     &o.state_graph[..]
                 );
                 assert_eq!(v.env(i).state_hash(), e.state_hash());
+                assert_eq!(v.rewards()[i], out.reward);
+                assert_eq!(&v.agent_rewards()[i * 3..(i + 1) * 3], out.agent_rewards());
             }
         }
         // A bad action in one environment rejects the whole batch.
@@ -284,5 +298,87 @@ mod tests {
             before,
             v.envs().iter().map(|e| e.state_hash()).collect::<Vec<_>>()
         );
+    }
+
+    /// Random play with auto-reset, on every reward split and a level that
+    /// moves zones: the batch's buffers (observations, masks, team and
+    /// per-agent rewards, dones) equal environments stepped one by one and
+    /// reset with the documented seeds.
+    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    fn batch_with_auto_reset_matches_single_environments() {
+        use crate::graph::{AgentRewards, Randomize, policy};
+        use crate::seed;
+        let map = Arc::new(
+            GraphMap::build(
+                &Catalog::builtin(),
+                "saturn-a",
+                "right",
+                &BuildOptions::default(),
+            )
+            .unwrap(),
+        );
+        for (agent_rewards, randomize) in [
+            (AgentRewards::Own, Randomize::Contents),
+            (AgentRewards::Shared, Randomize::All),
+            (AgentRewards::Own, Randomize::Independent),
+        ] {
+            let cfg = EnvConfig {
+                max_steps: 30,
+                agent_rewards,
+                randomize,
+                all_roles_carry: true,
+                ..EnvConfig::default()
+            };
+            let (e_n, n) = (4usize, 3usize);
+            let mut v = VecEnv::new(&map, &cfg, e_n, 5, true).unwrap();
+            let mut singles: Vec<GraphEnv> = (0..e_n)
+                .map(|i| {
+                    GraphEnv::new(
+                        Arc::clone(&map),
+                        cfg.clone(),
+                        child_seed(child_seed(5, i as u64), 0),
+                    )
+                    .unwrap()
+                })
+                .collect();
+            let mut episode = vec![0u64; e_n];
+            let mut rng = seed::rng(9);
+            let mut acts = vec![0u32; e_n * n];
+            let mut nonzero = 0;
+            for _ in 0..100 {
+                for (i, e) in singles.iter().enumerate() {
+                    for a in 0..n {
+                        acts[i * n + a] = policy::sample_valid(e, a, &mut rng);
+                    }
+                }
+                v.step(&acts).unwrap();
+                assert_eq!(v.agent_rewards().len(), e_n * n);
+                for (i, e) in singles.iter_mut().enumerate() {
+                    let out = e.step(&acts[i * n..(i + 1) * n]).unwrap();
+                    assert_eq!(v.rewards()[i], out.reward);
+                    assert_eq!(&v.agent_rewards()[i * n..(i + 1) * n], out.agent_rewards());
+                    assert_eq!(v.dones()[i], out.done as u8);
+                    nonzero += out.agent_rewards().iter().filter(|&&r| r != 0.0).count();
+                    if out.done {
+                        assert_eq!(v.finished(i), Some(e.stats()));
+                        episode[i] += 1;
+                        e.reset(child_seed(child_seed(5, i as u64), episode[i]));
+                    }
+                    let o: Obs = e.new_obs();
+                    let l = v.shapes().lens();
+                    assert_eq!(&v.obs_graph()[i * l[0]..(i + 1) * l[0]], &o.graph[..]);
+                    assert_eq!(&v.obs_agent()[i * l[1]..(i + 1) * l[1]], &o.agent[..]);
+                    assert_eq!(&v.masks()[i * l[3]..(i + 1) * l[3]], &o.mask[..]);
+                    assert_eq!(
+                        &v.state_graph()[i * l[4]..(i + 1) * l[4]],
+                        &o.state_graph[..]
+                    );
+                    assert_eq!(v.env(i).state_hash(), e.state_hash());
+                }
+            }
+            assert!(nonzero > 0, "some agent earned a reward");
+            assert!(episode.iter().all(|&k| k >= 3), "every environment reset");
+        }
     }
 }
