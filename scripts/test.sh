@@ -31,7 +31,9 @@ PY_VENV="${USAR_PY_VENV:-$HOME/.cache/usar/venv-py}"
   export USAR_BIN
   USAR_BIN="$(realpath "$target")/debug/usar"
   (cd python && maturin develop --release --quiet)
-  python -m pytest python/tests -q -p no:cacheprovider
+  # Under CI (CI=true) a missing or stale CLI fails the log tests instead of
+  # skipping them (python/tests/conftest.py); -rs lists every skip's reason.
+  python -m pytest python/tests -q -p no:cacheprovider -rs
 )
 step "wasm-pack test --headless --chrome crate"
 wasm-pack test --headless --chrome crate

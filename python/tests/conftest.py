@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -39,19 +40,62 @@ def find_usar_bin() -> Path | None:
     return Path(found) if found else None
 
 
-def newest_source() -> float:
-    """Modification time of the newest Rust source the CLI's simulation is built from."""
-    return max(f.stat().st_mtime for d in ("crate/src", "src") for f in (REPO / d).rglob("*.rs"))
+def under_ci() -> bool:
+    """The tests run under CI: `CI` is set and is not empty, `0` or `false`
+    (the rule of the Rust tests, tests/maps_cli.rs)."""
+    return os.environ.get("CI", "") not in ("", "0", "false")
+
+
+def build_inputs(binary: Path) -> list[Path]:
+    """The files cargo built `binary` from, read from its dep-info file (`usar.d`
+    beside it: every Rust source and every included map), else every Rust
+    source under crate/src and src."""
+    dep_info = binary.with_name(binary.name + ".d")
+    if not dep_info.is_file():
+        return [f for d in ("crate/src", "src") for f in (REPO / d).rglob("*.rs")]
+    files = []
+    for line in dep_info.read_text().splitlines():
+        _, sep, deps = line.partition(": ")
+        if sep:
+            files += [Path(f.replace("\\ ", " ")) for f in re.split(r"(?<!\\) ", deps.strip()) if f]
+    return files
+
+
+def stale_input(binary: Path) -> Path | None:
+    """An input of `binary` changed (or removed) since it was built, or None."""
+    built = binary.stat().st_mtime
+    for f in build_inputs(binary):
+        if not f.exists() or f.stat().st_mtime > built:
+            return f
+    return None
+
+
+def usar_bin_problem(p: Path | None, explicit: bool, ci: bool) -> str | None:
+    """Why the CLI at `p` cannot serve the log tests, or None. A binary named by
+    `USAR_BIN` (`explicit`) is taken as it is, except under CI, where it must
+    also be newer than its inputs."""
+    if p is None:
+        return "the usar CLI is not built (cargo build -p usar, or set USAR_BIN)"
+    if not p.is_file():
+        return f"USAR_BIN={p} is not a file"
+    # Logs of a CLI built from older rules would not replay in this build's core.
+    if ci or not explicit:
+        stale = stale_input(p)
+        if stale is not None:
+            return f"{p} is older than {stale}: rebuild it (cargo build -p usar)"
+    return None
 
 
 @pytest.fixture(scope="session")
 def usar_bin() -> Path:
+    """The usar CLI. Skips the tests that need it when it is missing or stale,
+    except under CI, where that fails them: CI must run them."""
     p = find_usar_bin()
-    if p is None:
-        pytest.skip("the usar CLI is not built (cargo build -p usar, or set USAR_BIN)")
-    # Logs of a CLI built from older rules would not replay in this build's core.
-    if not os.environ.get("USAR_BIN") and p.stat().st_mtime < newest_source():
-        pytest.skip(f"{p} is older than the sources: rebuild it (cargo build -p usar)")
+    problem = usar_bin_problem(p, bool(os.environ.get("USAR_BIN")), under_ci())
+    if problem is not None:
+        if under_ci():
+            pytest.fail(f"{problem} (CI is set: a missing or stale CLI fails)", pytrace=False)
+        pytest.skip(problem)
     return p
 
 
