@@ -592,6 +592,45 @@ impl Building {
         }
     }
 
+    /// Moves every evacuation zone `z` by `shifts[z]` (rows, columns): its
+    /// cells and its scoring rectangle shift together (randomized layouts).
+    /// The caller checks that the new cells are walkable and do not overlap.
+    pub fn shift_zones(&mut self, shifts: &[(i32, i32)]) -> Result<(), String> {
+        if shifts.len() != self.zones.len() {
+            return Err(format!(
+                "{} shifts for {} zones",
+                shifts.len(),
+                self.zones.len()
+            ));
+        }
+        let mut moved = vec![0u8; self.zone_of.len()];
+        for (k, &mark) in self.zone_of.iter().enumerate() {
+            if mark == 0 {
+                continue;
+            }
+            let (rows, cols) = shifts[mark as usize - 1];
+            let (r, c) = (
+                (k / self.width) as i32 + rows,
+                (k % self.width) as i32 + cols,
+            );
+            if r < 0 || c < 0 || r as usize >= self.height || c as usize >= self.width {
+                let id = &self.zones[mark as usize - 1].id;
+                return Err(format!("zone {id} would leave the grid"));
+            }
+            moved[r as usize * self.width + c as usize] = mark;
+        }
+        self.zone_of = moved;
+        for (zone, &(rows, cols)) in self.zones.iter_mut().zip(shifts) {
+            zone.rect = Rect {
+                x0: zone.rect.x0 + cols,
+                x1: zone.rect.x1 + cols,
+                z0: zone.rect.z0 + rows,
+                z1: zone.rect.z1 + rows,
+            };
+        }
+        Ok(())
+    }
+
     pub fn rooms(&self) -> usize {
         self.areas
             .iter()

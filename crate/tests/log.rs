@@ -499,6 +499,7 @@ fn scripted_logs() -> Vec<Vec<Message>> {
         mission_steps: Some(60),
         triage_toggles: 2,
         allow_swap: true,
+        allow_hand_over: true,
         ..GridConfig::default()
     });
     let (medic, engineer, transporter) = (0, 1, 2);

@@ -523,6 +523,12 @@ pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
                 )
             }
         }
+        K::VictimSwapped { victim_type, .. } => {
+            format!(
+                "{who} swapped places with a {} victim{room}",
+                t(*victim_type)
+            )
+        }
         K::VictimHandedOver { to, .. } => {
             let to = sim
                 .agents()

@@ -11,18 +11,45 @@ use serde::{Deserialize, Serialize};
 
 use crate::role::Role;
 
-/// How much of the layout is shuffled at each reset (the thesis's levels).
-/// Agent start cells are random at every level.
+/// How much of the layout is drawn anew at each reset (the thesis's levels,
+/// figure 5.3). Agent start cells are random at every level. Threat and
+/// signal plates belong to the building's doorways and rooms and stay where
+/// the mission puts them at every level; what they report or fill follows
+/// the victims and rubble of the episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Randomization {
     /// The mission's layout as designed.
     #[default]
     Fixed,
-    /// Victim types permuted over the mission's victim cells.
+    /// Every victim (with its type) on a random room floor cell the agents
+    /// can reach; rubble and zones as designed.
     Victims,
-    /// Victims on random room cells, rubble piles on random floor cells, zone types permuted.
+    /// Victims as in `Victims`; evacuation zones moved (their shapes kept) to
+    /// random floor cells, their types permuted and unknown to the agents
+    /// until seen; the mission's rubble piles on random floor cells.
     All,
+}
+
+/// The collaboration requirement of figure 5.3 (a) and (b): whether the
+/// victims can be reached only after the engineer has cleared rubble.
+/// Applied after randomization, so it holds at every level.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Collaboration {
+    /// The mission's rubble as designed (or as randomized); agents start
+    /// anywhere they can reach the victims, counting rubble as passable.
+    #[default]
+    Mission,
+    /// Hard: rubble (of the mission's most common height) fills the doorways
+    /// of every room holding a victim, and rings any victim still open to the
+    /// start area; agents start where no victim can be reached without
+    /// clearing rubble.
+    Hard,
+    /// Soft: the rubble on the cheapest way from the start area to each
+    /// victim is removed; agents start where every victim can be reached
+    /// without clearing any. Rubble elsewhere stays.
+    Soft,
 }
 
 /// Optional Study 3 features.
@@ -31,8 +58,9 @@ pub enum Randomization {
 pub struct Features {
     /// Stepping on a threat plate fills its range with rubble; re-arms after the mission's interval.
     pub secondary_collapse: bool,
-    /// Non-medics cannot tell A from B; nobody sees a victim's type once stabilized;
-    /// threat plates are invisible (the engineer knows the threat rooms).
+    /// Non-medics cannot tell A from B and see no type once a victim is
+    /// stabilized; the medic sees every type, stabilized included; threat
+    /// plates are invisible (the engineer knows the threat rooms).
     pub task_visibility: bool,
     /// Players may place and remove marker blocks.
     pub markers: bool,
@@ -82,9 +110,17 @@ pub struct GridConfig {
     pub mission_steps: Option<u32>,
     pub randomization: Randomization,
     pub features: Features,
-    /// Enables the `swap` action (hand a carried victim to the teammate in front, or exchange).
+    /// The collaboration requirement (figure 5.3 (a) hard, (b) soft).
+    pub collaboration: Collaboration,
+    /// Enables the `swap` action: a carrier facing a movable victim trades
+    /// places with it (thesis 5.1.3).
     pub allow_swap: bool,
-    /// Enables the `forced_drop` action (drop a carried victim on a free neighbouring cell).
+    /// With `allow_swap`, `swap` facing a teammate hands the carried victim
+    /// over (or exchanges carried victims): a shortcut of this project, not
+    /// a thesis rule.
+    pub allow_hand_over: bool,
+    /// Enables the `forced_drop` action: put the carried victim down in the
+    /// facing evacuation zone whatever its type, without scoring (thesis 5.1.3).
     pub allow_forced_drop: bool,
     /// Reward added (usually negative) when a role acts where it cannot.
     pub invalid_action_penalty: f32,
@@ -108,7 +144,9 @@ impl Default for GridConfig {
             mission_steps: None,
             randomization: Randomization::Fixed,
             features: Features::default(),
+            collaboration: Collaboration::Mission,
             allow_swap: false,
+            allow_hand_over: false,
             allow_forced_drop: false,
             invalid_action_penalty: 0.0,
             critical_radius: 2,
@@ -160,6 +198,12 @@ impl GridConfig {
         }
         if self.critical_radius == 0 || self.critical_radius > 16 {
             return bad("critical_radius", "must be 1..=16");
+        }
+        if self.allow_hand_over && !self.allow_swap {
+            return bad(
+                "allow_hand_over",
+                "needs `allow_swap` (hand-over is a use of `swap`)",
+            );
         }
         if !self.invalid_action_penalty.is_finite() {
             return bad("invalid_action_penalty", "must be a finite number");

@@ -22,9 +22,12 @@ pub enum Action {
     Toggle = 6,
     /// Pick up the facing victim, or put the carried victim down in front.
     PickUp = 7,
-    /// (config `allow_swap`) Hand the carried victim to the teammate in front, or exchange.
+    /// (config `allow_swap`) Carrying, trade places with the movable victim in
+    /// front; with `allow_hand_over`, facing a teammate, hand the carried
+    /// victim over (or exchange carried victims).
     Swap = 8,
-    /// (config `allow_forced_drop`) Drop the carried victim on a free neighbouring cell.
+    /// (config `allow_forced_drop`) Put the carried victim down in the facing
+    /// evacuation zone whatever its type; it does not score.
     ForcedDrop = 9,
 }
 
@@ -214,6 +217,13 @@ pub enum EventKind {
     VictimHandedOver {
         victim: u16,
         to: u8,
+    },
+    /// A carrier traded places with a lying victim (`swap`); the event's cell
+    /// is where the victim now lies (the carrier's old cell).
+    VictimSwapped {
+        victim: u16,
+        victim_type: VictimType,
+        stabilized: bool,
     },
     MarkerPlaced {
         marker: MarkerKind,

@@ -14,10 +14,11 @@ mod config;
 mod event;
 mod geom;
 mod obs;
+mod placement;
 mod sim;
 mod visibility;
 
-pub use config::{ConfigError, Features, GridConfig, Randomization};
+pub use config::{Collaboration, ConfigError, Features, GridConfig, Randomization};
 pub use event::{
     Action, AgentInput, Event, EventKind, MarkerCommand, MarkerKind, Phase, Refusal, SignalResult,
 };

@@ -49,15 +49,18 @@ pub const CHANNEL_MAX: [u8; CHANNELS] = [11, 8, 3, 4, 8, 0x3f];
 
 /// Victim codes (channel 1 of a victim, channel 4 of a carrier):
 /// 1 A, 2 B, 3 C unstabilized; 4 A, 5 B, 6 C stabilized; 7 regular of unknown
-/// type (A or B, as non-medics see them under task-based visibility); 8
-/// stabilized of unknown type (everyone, under task-based visibility).
+/// type (A or B); 8 stabilized of unknown type. Under task-based visibility
+/// (thesis 5.1.3) non-medics see 7 for an unstabilized regular victim and 8
+/// for any stabilized one; the medic sees every type. `viewer: None` is the
+/// true state.
 pub fn victim_code(sim: &GridSim, v: u16, viewer: Option<Role>) -> u8 {
     let victim = &sim.victims()[v as usize];
     let t = victim.victim_type.index() as u8;
-    let hidden = sim.config().features.task_visibility && viewer.is_some();
+    let hidden =
+        sim.config().features.task_visibility && viewer.is_some() && viewer != Some(Role::Medic);
     match victim.state {
         VictimState::Unstabilized => {
-            if hidden && viewer != Some(Role::Medic) && !victim.victim_type.is_critical() {
+            if hidden && !victim.victim_type.is_critical() {
                 7
             } else {
                 1 + t

@@ -16,14 +16,17 @@
 //! clock advance. The order is fixed, so a step is a pure function of the
 //! state, the inputs and the generator.
 
-use super::config::{ConfigError, GridConfig, Randomization};
+use super::config::{Collaboration, ConfigError, GridConfig, Randomization};
 use super::event::{
     Action, AgentInput, Event, EventKind, MarkerCommand, MarkerKind, Phase, Refusal, SignalResult,
 };
 use super::geom::Dir;
+use super::placement;
 use super::visibility::Visibility;
 use crate::catalog::{Catalog, Scenario};
-use crate::map::{AreaKind, Building, CellIdx, Mission, MissionEvent, NO_AREA, VictimType};
+use crate::map::{
+    AreaIdx, AreaKind, Building, CellIdx, Mission, MissionEvent, NO_AREA, VictimType,
+};
 use crate::role::Role;
 use crate::seed::{EpisodeSeeds, SimRng, child_seed, rng, stream};
 use rand::RngExt;
@@ -113,6 +116,8 @@ pub struct GridSim {
     victim_at: Vec<u16>,
     agent_at: Vec<u8>,
     agents: Vec<AgentStatus>,
+    /// The cells the agents' start cells were drawn from this episode.
+    start_cells: Vec<CellIdx>,
     markers: Vec<u8>,
     marker_cells: Vec<CellIdx>,
     threat_at: Vec<u16>,
@@ -166,6 +171,7 @@ impl GridSim {
             victim_at: vec![NONE16; n],
             agent_at: vec![NONE8; n],
             agents: Vec::new(),
+            start_cells: Vec::new(),
             markers: vec![0; n],
             marker_cells: Vec::new(),
             threat_at: vec![NONE16; n],
@@ -216,73 +222,186 @@ impl GridSim {
         self.blackout = false;
         self.events.clear();
 
-        // Zones, possibly with permuted types.
+        // Plates stay where the mission puts them at every level; nothing
+        // else is put on a plate or on the cells a collapse fills.
+        self.threat_at = vec![NONE16; n];
+        let mut plate = vec![false; n];
+        for (i, t) in m.threat_plates.iter().enumerate() {
+            self.threat_at[t.cell as usize] = i as u16;
+            plate[t.cell as usize] = true;
+            for &c in &t.fill {
+                plate[c as usize] = true;
+            }
+        }
+        self.threat_rearm = vec![0; m.threat_plates.len()];
+        self.signal_at = vec![NONE16; n];
+        for (i, s) in m.signal_plates.iter().enumerate() {
+            self.signal_at[s.cell as usize] = i as u16;
+            plate[s.cell as usize] = true;
+        }
+        self.perturbation_done = vec![false; m.perturbations.len()];
+        self.markers = vec![0; n];
+        self.marker_cells.clear();
+
+        // The part of the building that borders the mission's victims.
+        let level = self.config.randomization;
+        let plan_victims: Vec<CellIdx> = m.victims.iter().map(|v| v.cell).collect();
+        let (comp0, sizes0) = placement::components(b, |c| b.cell(c).walkable());
+        let (main0, _) = placement::bordering_most(b, &comp0, &sizes0, &plan_victims);
+        let in_main = |c: CellIdx| main0.contains(&comp0[c as usize]);
+        let invalid = |message: String| ConfigError::Invalid {
+            field: "randomization",
+            message,
+        };
+
+        // Zones: moved (shapes kept) and their types permuted under `All`.
         let mut zone_types: Vec<VictimType> = b.zones.iter().map(|z| z.victim_type).collect();
-        if self.config.randomization == Randomization::All {
+        if level == Randomization::All {
             let mut perm = VictimType::ALL;
             perm.shuffle(&mut self.rng);
             for t in &mut zone_types {
                 *t = perm[t.index()];
             }
+            let mut taken = vec![false; n];
+            let mut shifts = Vec::with_capacity(b.zones.len());
+            for (z, zone) in b.zones.iter().enumerate() {
+                let shape: Vec<(i32, i32)> = (0..n as CellIdx)
+                    .filter(|&c| b.zone_of(c) == Some(z))
+                    .map(|c| {
+                        let (r, col) = b.row_col(c);
+                        (r as i32, col as i32)
+                    })
+                    .collect();
+                let r0 = shape.iter().map(|p| p.0).min().unwrap_or(0);
+                let c0 = shape.iter().map(|p| p.1).min().unwrap_or(0);
+                let target = |dr: i32, dc: i32| -> Option<Vec<CellIdx>> {
+                    shape
+                        .iter()
+                        .map(|&(r, c)| {
+                            let (r, c) = (r + dr, c + dc);
+                            if r < 0 || c < 0 || r as usize >= b.height || c as usize >= b.width {
+                                return None;
+                            }
+                            let k = b.idx(r as usize, c as usize);
+                            (b.cell(k) == crate::map::Cell::Floor
+                                && b.area_of(k) != NO_AREA
+                                && in_main(k)
+                                && !plate[k as usize]
+                                && !taken[k as usize])
+                                .then_some(k)
+                        })
+                        .collect()
+                };
+                let options: Vec<(i32, i32)> = (0..n as CellIdx)
+                    .filter_map(|a| {
+                        let (ar, ac) = b.row_col(a);
+                        let (dr, dc) = (ar as i32 - r0, ac as i32 - c0);
+                        target(dr, dc).map(|_| (dr, dc))
+                    })
+                    .collect();
+                if options.is_empty() {
+                    return Err(invalid(format!(
+                        "no room to move evacuation zone `{}`",
+                        zone.id
+                    )));
+                }
+                let (dr, dc) = options[self.rng.random_range(0..options.len())];
+                for k in target(dr, dc).expect("an option fits") {
+                    taken[k as usize] = true;
+                }
+                shifts.push((dr, dc));
+            }
+            self.building
+                .shift_zones(&shifts)
+                .map_err(|e| invalid(e.to_string()))?;
         }
+        let building = &self.building;
         self.zone_type = (0..n as CellIdx)
-            .map(|c| match b.zone_of(c) {
+            .map(|c| match building.zone_of(c) {
                 Some(z) => zone_types[z].index() as u8 + 1,
                 None => 0,
             })
             .collect();
 
         // Victims and rubble.
-        let mut victim_cells: Vec<CellIdx> = m.victims.iter().map(|v| v.cell).collect();
-        let mut victim_types: Vec<VictimType> = m.victims.iter().map(|v| v.victim_type).collect();
+        let mut victim_cells = plan_victims.clone();
         self.rubble = m.rubble.clone();
-        match self.config.randomization {
-            Randomization::Fixed => {}
-            Randomization::Victims => victim_types.shuffle(&mut self.rng),
-            Randomization::All => {
-                let heights: Vec<u8> = self.rubble.iter().copied().filter(|&h| h > 0).collect();
-                self.rubble = vec![0; n];
-                let mut floor: Vec<CellIdx> = (0..n as CellIdx)
-                    .filter(|&c| {
-                        b.cell(c) == crate::map::Cell::Floor
-                            && self.zone_type[c as usize] == 0
-                            && b.area_of(c) != NO_AREA
+        if level != Randomization::Fixed {
+            let zone_type = &self.zone_type;
+            let rubble = &self.rubble;
+            let mut spots: Vec<CellIdx> = (0..n as CellIdx)
+                .filter(|&c| {
+                    placement::room_floor(b, c)
+                        && in_main(c)
+                        && zone_type[c as usize] == 0
+                        && !plate[c as usize]
+                        && (level == Randomization::All || rubble[c as usize] == 0)
+                })
+                .collect();
+            let nv = victim_cells.len();
+            if spots.len() < nv {
+                return Err(invalid(
+                    "the region has too few room cells for its victims".to_string(),
+                ));
+            }
+            let mut placed = false;
+            for _ in 0..64 {
+                spots.shuffle(&mut self.rng);
+                let chosen = &spots[..nv];
+                let (comp, sizes) =
+                    placement::components(b, |c| b.cell(c).walkable() && !chosen.contains(&c));
+                // Valid when one component borders every victim and holds a
+                // cell of every zone.
+                let (ks, most) = placement::bordering_most(b, &comp, &sizes, chosen);
+                let zones_reached = |k: u32| {
+                    (0..b.zones.len()).all(|z| {
+                        (0..n as CellIdx)
+                            .any(|c| building.zone_of(c) == Some(z) && comp[c as usize] == k)
                     })
-                    .collect();
-                floor.shuffle(&mut self.rng);
-                let rooms: Vec<CellIdx> = floor
-                    .iter()
-                    .copied()
-                    .filter(|&c| b.areas[b.area_of(c) as usize].kind == AreaKind::Room)
-                    .take(victim_cells.len())
-                    .collect();
-                if rooms.len() < victim_cells.len() {
-                    return Err(ConfigError::Invalid {
-                        field: "randomization",
-                        message: "the region has too few room cells for its victims".to_string(),
-                    });
+                };
+                if most as usize == nv && ks.into_iter().any(zones_reached) {
+                    victim_cells = chosen.to_vec();
+                    placed = true;
+                    break;
                 }
-                victim_cells = rooms;
-                let mut rest = floor.into_iter().filter(|c| !victim_cells.contains(c));
-                for h in heights {
-                    if let Some(c) = rest.next() {
-                        self.rubble[c as usize] = h;
-                    }
-                }
+            }
+            if !placed {
+                return Err(invalid(
+                    "found no layout where every victim and zone can be reached".to_string(),
+                ));
+            }
+        }
+        if level == Randomization::All {
+            let heights: Vec<u8> = self.rubble.iter().copied().filter(|&h| h > 0).collect();
+            self.rubble = vec![0; n];
+            let zone_type = &self.zone_type;
+            let mut floor: Vec<CellIdx> = (0..n as CellIdx)
+                .filter(|&c| {
+                    b.cell(c) == crate::map::Cell::Floor
+                        && b.area_of(c) != NO_AREA
+                        && in_main(c)
+                        && zone_type[c as usize] == 0
+                        && !plate[c as usize]
+                        && !victim_cells.contains(&c)
+                })
+                .collect();
+            floor.shuffle(&mut self.rng);
+            for (h, c) in heights.into_iter().zip(floor) {
+                self.rubble[c as usize] = h;
             }
         }
         self.victim_at = vec![NONE16; n];
         self.victims = m
             .victims
             .iter()
-            .zip(victim_cells.iter().zip(&victim_types))
+            .zip(&victim_cells)
             .enumerate()
-            .map(|(i, (v, (&cell, &t)))| {
+            .map(|(i, (v, &cell))| {
                 self.victim_at[cell as usize] = i as u16;
                 self.rubble[cell as usize] = 0;
                 VictimStatus {
                     id: v.id.clone(),
-                    victim_type: t,
+                    victim_type: v.victim_type,
                     state: VictimState::Unstabilized,
                     cell: Some(cell),
                     carried_by: None,
@@ -291,35 +410,27 @@ impl GridSim {
             })
             .collect();
 
-        // Plates.
-        self.threat_at = vec![NONE16; n];
-        for (i, t) in m.threat_plates.iter().enumerate() {
-            self.threat_at[t.cell as usize] = i as u16;
-        }
-        self.threat_rearm = vec![0; m.threat_plates.len()];
-        self.signal_at = vec![NONE16; n];
-        for (i, s) in m.signal_plates.iter().enumerate() {
-            self.signal_at[s.cell as usize] = i as u16;
-        }
-        self.perturbation_done = vec![false; m.perturbations.len()];
-        self.markers = vec![0; n];
-        self.marker_cells.clear();
+        // The collaboration requirement, then where the agents may start.
+        let region = self.start_region()?;
 
         // Opacity.
         self.opaque = (0..n as CellIdx)
-            .map(|c| b.cell(c).opaque() || self.rubble[c as usize] >= 2)
+            .map(|c| self.building.cell(c).opaque() || self.rubble[c as usize] >= 2)
             .collect();
         self.visibility.invalidate();
 
-        // Agents on random free cells: hallways when the region has any.
+        // Agents on random free cells of the start region: its hallways when
+        // it has room for the team there.
         let free = |c: CellIdx, sim: &GridSim| {
             let i = c as usize;
-            sim.building.cell(c).walkable()
+            region[i]
+                && sim.building.cell(c).walkable()
                 && sim.rubble[i] == 0
                 && sim.victim_at[i] == NONE16
                 && sim.zone_type[i] == 0
                 && sim.threat_at[i] == NONE16
         };
+        let b = &self.building;
         let mut starts: Vec<CellIdx> = (0..n as CellIdx)
             .filter(|&c| {
                 free(c, self)
@@ -333,9 +444,11 @@ impl GridSim {
         if starts.len() < N_AGENTS {
             return Err(ConfigError::Invalid {
                 field: "region",
-                message: "no room to place three agents".to_string(),
+                message: "no room to place three agents where they can reach the victims"
+                    .to_string(),
             });
         }
+        self.start_cells.clone_from(&starts);
         self.agent_at = vec![NONE8; n];
         self.agents.clear();
         for i in 0..N_AGENTS {
@@ -353,6 +466,135 @@ impl GridSim {
             });
         }
         Ok(())
+    }
+
+    /// Applies the collaboration requirement to the episode's rubble and
+    /// returns the cells agents may start on (before the free-cell test):
+    /// under `Mission`, the walkable components (rubble passable, victims
+    /// blocking) that border the most victims; under `Hard`, the open part
+    /// of it (no rubble) from which no victim can be reached without
+    /// clearing; under `Soft`, the open part from which every victim can.
+    fn start_region(&mut self) -> Result<Vec<bool>, ConfigError> {
+        let b = &self.building;
+        let n = b.len();
+        let cells: Vec<CellIdx> = self.victims.iter().filter_map(|v| v.cell).collect();
+        let victim_at = &self.victim_at;
+        let (comp, sizes) = placement::components(b, |c| {
+            b.cell(c).walkable() && victim_at[c as usize] == NONE16
+        });
+        let (main, _) = placement::bordering_most(b, &comp, &sizes, &cells);
+        let in_main = |c: CellIdx| main.contains(&comp[c as usize]);
+        let invalid = |message: &str| ConfigError::Invalid {
+            field: "collaboration",
+            message: message.to_string(),
+        };
+        // The open components of the main part: no rubble, no victim.
+        let open =
+            |rubble: &[u8]| placement::components(b, |c| in_main(c) && rubble[c as usize] == 0);
+        let largest = |sizes: &[u32]| {
+            (0..sizes.len() as u32)
+                .max_by(|&x, &y| sizes[x as usize].cmp(&sizes[y as usize]).then(y.cmp(&x)))
+        };
+        match self.config.collaboration {
+            Collaboration::Mission => Ok((0..n as CellIdx).map(in_main).collect()),
+            Collaboration::Hard => {
+                let h = seal_height(&self.base.mission.rubble);
+                let (zone_type, threat_at, signal_at) =
+                    (&self.zone_type, &self.threat_at, &self.signal_at);
+                let blockable = |c: CellIdx| {
+                    let k = c as usize;
+                    in_main(c)
+                        && zone_type[k] == 0
+                        && threat_at[k] == NONE16
+                        && signal_at[k] == NONE16
+                };
+                let rooms: Vec<AreaIdx> = cells
+                    .iter()
+                    .map(|&c| b.area_of(c))
+                    .filter(|&a| {
+                        a != NO_AREA
+                            && matches!(
+                                b.areas[a as usize].kind,
+                                AreaKind::Room | AreaKind::Bathroom
+                            )
+                    })
+                    .collect();
+                let rubble = &mut self.rubble;
+                for d in 0..n as CellIdx {
+                    let near_room = std::iter::once(d)
+                        .chain(placement::neighbours(b, d))
+                        .any(|c| rooms.contains(&b.area_of(c)));
+                    if b.cell(d) == crate::map::Cell::Door && near_room && blockable(d) {
+                        rubble[d as usize] = rubble[d as usize].max(h);
+                    }
+                }
+                // Ring the victims the largest open part still reaches.
+                for _ in 0..=cells.len() {
+                    let (oc, os) = open(rubble);
+                    let Some(s) = largest(&os) else { break };
+                    let mut changed = false;
+                    for &v in &cells {
+                        if !placement::borders(b, &oc, s, v) {
+                            continue;
+                        }
+                        for m in placement::neighbours(b, v) {
+                            if oc[m as usize] != u32::MAX && blockable(m) {
+                                rubble[m as usize] = h;
+                                changed = true;
+                            }
+                        }
+                    }
+                    if !changed {
+                        break;
+                    }
+                }
+                let (oc, os) = open(rubble);
+                let mut room = vec![0usize; os.len()];
+                for c in 0..n as CellIdx {
+                    let k = oc[c as usize];
+                    if k != u32::MAX
+                        && zone_type[c as usize] == 0
+                        && threat_at[c as usize] == NONE16
+                    {
+                        room[k as usize] += 1;
+                    }
+                }
+                let sealed = |k: u32| cells.iter().all(|&v| !placement::borders(b, &oc, k, v));
+                let s = (0..os.len() as u32)
+                    .filter(|&k| sealed(k) && room[k as usize] >= N_AGENTS)
+                    .max_by(|&x, &y| room[x as usize].cmp(&room[y as usize]).then(y.cmp(&x)))
+                    .ok_or_else(|| {
+                        invalid("cannot seal every victim of this layout behind rubble")
+                    })?;
+                Ok(oc.iter().map(|&k| k == s).collect())
+            }
+            Collaboration::Soft => {
+                let rubble = &mut self.rubble;
+                let (oc, os) = open(rubble);
+                let Some(s0) = largest(&os) else {
+                    return Err(invalid("no open floor to start from"));
+                };
+                let anchor = oc.iter().position(|&k| k == s0).expect("non-empty") as CellIdx;
+                for &v in &cells {
+                    let (oc, _) = open(rubble);
+                    let s = oc[anchor as usize];
+                    if placement::borders(b, &oc, s, v) {
+                        continue;
+                    }
+                    let from: Vec<CellIdx> =
+                        (0..n as CellIdx).filter(|&c| oc[c as usize] == s).collect();
+                    let cost = |c: CellIdx| in_main(c).then(|| u32::from(rubble[c as usize] > 0));
+                    if let Some(way) = placement::cheapest_way(b, &from, v, cost) {
+                        for c in way {
+                            rubble[c as usize] = 0;
+                        }
+                    }
+                }
+                let (oc, _) = open(rubble);
+                let s = oc[anchor as usize];
+                Ok(oc.iter().map(|&k| k == s).collect())
+            }
+        }
     }
 
     // ----- accessors -----
@@ -397,6 +639,12 @@ impl GridSim {
     }
     pub fn agents(&self) -> &[AgentStatus] {
         &self.agents
+    }
+    /// The cells this episode's start cells were drawn from, in index order:
+    /// free cells (hallways when there is room) from which the agents can
+    /// reach the victims under the collaboration requirement.
+    pub fn start_cells(&self) -> &[CellIdx] {
+        &self.start_cells
     }
     pub fn victims(&self) -> &[VictimStatus] {
         &self.victims
@@ -1057,11 +1305,54 @@ impl GridSim {
         );
     }
 
+    /// `swap` (thesis 5.1.3): a carrier whose way is blocked by a movable
+    /// victim (any but an unstabilized critical one, which nobody moves)
+    /// trades places with it: the carrier steps into the victim's cell and
+    /// the victim lies on the carrier's old cell. With `allow_hand_over`,
+    /// facing a teammate, it hands the carried victim over instead.
     fn swap(&mut self, i: usize) -> f32 {
-        let Some(j) = self.facing(i).and_then(|f| self.agent_at(f)) else {
+        let Some(f) = self.facing(i) else {
             return self.refuse(i, Action::Swap, Refusal::Nothing);
         };
-        let j = j as usize;
+        if let Some(j) = self.agent_at(f) {
+            if !self.config.allow_hand_over {
+                return self.refuse(i, Action::Swap, Refusal::Nothing);
+            }
+            return self.hand_over(i, j as usize);
+        }
+        let (Some(_), Some(w)) = (self.agents[i].carrying, self.victim_at(f)) else {
+            return self.refuse(i, Action::Swap, Refusal::Nothing);
+        };
+        let victim = &self.victims[w as usize];
+        if victim.state == VictimState::Unstabilized && victim.victim_type.is_critical() {
+            return self.refuse(i, Action::Swap, Refusal::Nothing);
+        }
+        let from = self.agents[i].cell;
+        self.agent_at[from as usize] = NONE8;
+        self.victim_at[f as usize] = NONE16;
+        self.agent_at[f as usize] = i as u8;
+        self.agents[i].cell = f;
+        self.victim_at[from as usize] = w;
+        let victim = &mut self.victims[w as usize];
+        victim.cell = Some(from);
+        let (victim_type, stabilized) =
+            (victim.victim_type, victim.state == VictimState::Stabilized);
+        self.push(
+            Some(i),
+            from,
+            EventKind::VictimSwapped {
+                victim: w,
+                victim_type,
+                stabilized,
+            },
+        );
+        self.entered(i, f);
+        0.0
+    }
+
+    /// The hand-over reading of `swap` (config `allow_hand_over`): agent `i`
+    /// and the teammate `j` in front exchange what they carry.
+    fn hand_over(&mut self, i: usize, j: usize) -> f32 {
         let (a, b) = (self.agents[i].carrying, self.agents[j].carrying);
         if a.is_none() && b.is_none() {
             return self.refuse(i, Action::Swap, Refusal::Nothing);
@@ -1095,22 +1386,20 @@ impl GridSim {
         0.0
     }
 
+    /// `forced_drop` (thesis 5.1.3): put the carried victim down in the
+    /// facing evacuation zone, whatever the zone's type. It scores nothing
+    /// and lies there like any put-down victim (it can be picked up again).
     fn forced_drop(&mut self, i: usize) -> f32 {
         let Some(v) = self.agents[i].carrying else {
             return self.refuse(i, Action::ForcedDrop, Refusal::Nothing);
         };
-        let a = &self.agents[i];
-        let order = [a.dir, a.dir.left(), a.dir.right(), a.dir.left().left()];
-        let cell = a.cell;
-        for d in order {
-            if let Some(c) = self.neighbour(cell, d)
-                && self.free_for_victim(c)
-            {
-                self.put_down(i, v, c);
-                return 0.0;
+        match self.facing(i) {
+            Some(f) if self.zone_type[f as usize] != 0 && self.free_for_victim(f) => {
+                self.put_down(i, v, f);
+                0.0
             }
+            _ => self.refuse(i, Action::ForcedDrop, Refusal::Nothing),
         }
-        self.refuse(i, Action::ForcedDrop, Refusal::Nothing)
     }
 
     /// A 64-bit digest of the whole dynamic state (FNV-1a) including the
@@ -1153,6 +1442,19 @@ impl GridSim {
         h.bytes(&rand::Rng::next_u64(&mut self.rng.clone()).to_le_bytes());
         h.finish()
     }
+}
+
+/// Height of the rubble that seals victims under the hard requirement: the
+/// mission's most common rubble height (the lower on a tie), 1 without any.
+fn seal_height(rubble: &[u8]) -> u8 {
+    let mut count = [0usize; 256];
+    for &h in rubble {
+        count[h as usize] += 1;
+    }
+    (1..=255u8)
+        .max_by(|&x, &y| count[x as usize].cmp(&count[y as usize]).then(y.cmp(&x)))
+        .filter(|&h| count[h as usize] > 0)
+        .unwrap_or(1)
 }
 
 /// FNV-1a, 64 bit.

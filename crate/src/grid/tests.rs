@@ -1,11 +1,13 @@
 //! Rule tests of the grid simulator, on small text maps and on Saturn.
 
 use super::ascii;
-use super::obs::{CHANNELS, MARKER, object};
+use super::obs::{CARRIED, CHANNELS, MARKER, object};
+use super::placement;
 use super::*;
 use crate::grid::event::SignalResult;
 use crate::grid::geom::Dir;
 use crate::map::CellIdx;
+use crate::role::Role;
 
 fn sim(rows: &[&str], config: GridConfig) -> GridSim {
     GridSim::with_scenario(ascii::scenario(rows).unwrap(), config, 1).unwrap()
@@ -437,34 +439,222 @@ fn signal_plates_answer_the_transporter_only() {
     )));
 }
 
+/// What agent `i` sees of the victim at `cell` (channel `STATE`).
+fn seen_code(s: &mut GridSim, i: usize, cell: CellIdx) -> u8 {
+    let mut obs = CompactObs::default();
+    s.compact_obs(i, &mut obs);
+    let k = obs.cells.iter().position(|&c| c == cell).unwrap();
+    assert_eq!(obs.contents[k][0], object::VICTIM);
+    obs.contents[k][1]
+}
+
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-fn task_visibility_hides_types() {
-    let rows = ["#######", "#.A...#", "#.B...#", "#######"];
-    let mut config = plain();
-    config.features.task_visibility = true;
+fn task_visibility_hides_types_from_non_medics_only() {
+    let rows = [
+        "##########",
+        "#.....A..#",
+        "#.....B..#",
+        "#.....C..#",
+        "##########",
+    ];
+    for on in [true, false] {
+        let mut config = plain();
+        config.features.task_visibility = on;
+        let mut s = sim(&rows, config);
+        // The three stand side by side looking east at the three victims.
+        poses(
+            &mut s,
+            [(1, 1, Dir::East), (2, 1, Dir::East), (3, 1, Dir::East)],
+        );
+        let (a, b, c) = (at(&s, 1, 6), at(&s, 2, 6), at(&s, 3, 6));
+        let hide = |hidden: u8, shown: u8| if on { hidden } else { shown };
+        assert_eq!(seen_code(&mut s, 0, a), 1, "the medic sees type A");
+        assert_eq!(seen_code(&mut s, 0, b), 2, "the medic sees type B");
+        for i in [1, 2] {
+            assert_eq!(seen_code(&mut s, i, a), hide(7, 1), "A or B, unknown which");
+            assert_eq!(seen_code(&mut s, i, b), hide(7, 2), "A or B, unknown which");
+            assert_eq!(seen_code(&mut s, i, c), 3, "a critical victim shows");
+        }
+        // The medic stabilizes A and B, then steps back.
+        pose(&mut s, 0, 1, 5, Dir::East);
+        only(&mut s, 0, Action::Toggle);
+        pose(&mut s, 0, 2, 5, Dir::East);
+        only(&mut s, 0, Action::Toggle);
+        assert_eq!(s.victims()[1].state, VictimState::Stabilized);
+        pose(&mut s, 0, 1, 1, Dir::East);
+        assert_eq!(
+            seen_code(&mut s, 0, a),
+            4,
+            "the medic keeps seeing A once stabilized"
+        );
+        assert_eq!(
+            seen_code(&mut s, 0, b),
+            5,
+            "the medic keeps seeing B once stabilized"
+        );
+        for i in [1, 2] {
+            assert_eq!(
+                seen_code(&mut s, i, a),
+                hide(8, 4),
+                "no type once stabilized"
+            );
+            assert_eq!(
+                seen_code(&mut s, i, b),
+                hide(8, 5),
+                "no type once stabilized"
+            );
+        }
+        pose(&mut s, 0, 1, 5, Dir::East);
+        // What a carrier holds follows the same mask.
+        only(&mut s, 0, Action::PickUp);
+        let medic = s.agents()[0].cell;
+        let mut obs = CompactObs::default();
+        s.compact_obs(1, &mut obs);
+        let k = obs.cells.iter().position(|&x| x == medic).unwrap();
+        assert_eq!(obs.contents[k][CARRIED], hide(8, 4));
+        assert_eq!(victim_code(&s, 0, Some(Role::Medic)), 4);
+        assert_eq!(victim_code(&s, 0, None), 4, "the true state");
+    }
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn swap_trades_places_with_a_movable_victim() {
+    let rows = ["#########", "#.A.B.C.#", "#.......#", "#########"];
+    let config = GridConfig {
+        allow_swap: true,
+        ..plain()
+    };
+    let mut s = sim(&rows, config.clone());
+    poses(
+        &mut s,
+        [(1, 1, Dir::East), (2, 1, Dir::East), (2, 7, Dir::West)],
+    );
+    // Not carrying: nothing to swap with.
+    pose(&mut s, 0, 1, 3, Dir::East);
+    only(&mut s, 0, Action::Swap);
+    assert_eq!(s.agents()[0].cell, at(&s, 1, 3));
+    assert!(matches!(
+        s.events()[0].kind,
+        EventKind::Refused {
+            reason: Refusal::Nothing,
+            ..
+        }
+    ));
+    // Carrying A, facing B: the medic steps into B's cell, B lies behind.
+    pose(&mut s, 0, 1, 1, Dir::East);
+    only(&mut s, 0, Action::PickUp);
+    assert_eq!(s.agents()[0].carrying, Some(0));
+    pose(&mut s, 0, 1, 3, Dir::East);
+    let out = only(&mut s, 0, Action::Swap);
+    assert_eq!(out.rewards[0], 0.0);
+    assert_eq!(s.agents()[0].cell, at(&s, 1, 4));
+    assert_eq!(s.agent_at(at(&s, 1, 4)), Some(0));
+    assert_eq!(s.agent_at(at(&s, 1, 3)), None);
+    assert_eq!(s.victim_at(at(&s, 1, 3)), Some(1));
+    assert_eq!(s.victims()[1].cell, Some(at(&s, 1, 3)));
+    assert_eq!(
+        s.agents()[0].carrying,
+        Some(0),
+        "the carried victim stays carried"
+    );
+    assert!(matches!(
+        s.events()[0].kind,
+        EventKind::VictimSwapped { victim: 1, .. }
+    ));
+    assert_eq!(s.events()[0].cell, at(&s, 1, 3));
+    // An unstabilized critical victim cannot be moved.
+    pose(&mut s, 0, 1, 5, Dir::East);
+    only(&mut s, 0, Action::Swap);
+    assert_eq!(s.agents()[0].cell, at(&s, 1, 5));
+    assert_eq!(s.victim_at(at(&s, 1, 6)), Some(2));
+    // Facing a teammate does nothing unless hand-over is on.
+    pose(&mut s, 2, 2, 5, Dir::North);
+    pose(&mut s, 0, 1, 5, Dir::South);
+    only(&mut s, 0, Action::Swap);
+    assert_eq!(s.agents()[0].carrying, Some(0));
+    let mut h = sim(
+        &rows,
+        GridConfig {
+            allow_hand_over: true,
+            ..config
+        },
+    );
+    poses(
+        &mut h,
+        [(1, 1, Dir::East), (2, 1, Dir::East), (2, 2, Dir::West)],
+    );
+    only(&mut h, 0, Action::PickUp);
+    pose(&mut h, 0, 1, 2, Dir::South);
+    only(&mut h, 0, Action::Swap);
+    assert_eq!(
+        (h.agents()[0].carrying, h.agents()[2].carrying),
+        (None, Some(0))
+    );
+    assert!(matches!(
+        h.events()[0].kind,
+        EventKind::VictimHandedOver { victim: 0, to: 2 }
+    ));
+    // Without `allow_swap` the action is refused.
+    let mut off = sim(&rows, plain());
+    poses(
+        &mut off,
+        [(1, 1, Dir::East), (2, 1, Dir::East), (2, 7, Dir::West)],
+    );
+    only(&mut off, 0, Action::PickUp);
+    pose(&mut off, 0, 1, 3, Dir::East);
+    only(&mut off, 0, Action::Swap);
+    assert_eq!(off.agents()[0].cell, at(&off, 1, 3));
+    assert!(matches!(
+        off.events()[0].kind,
+        EventKind::Refused {
+            reason: Refusal::NotAllowed,
+            ..
+        }
+    ));
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn forced_drop_leaves_the_victim_in_any_zone_without_scoring() {
+    let rows = ["#######", "#.B.a.#", "#.....#", "#######"];
+    let config = GridConfig {
+        allow_forced_drop: true,
+        ..plain()
+    };
     let mut s = sim(&rows, config);
     poses(
         &mut s,
-        [(1, 1, Dir::East), (2, 1, Dir::East), (1, 5, Dir::East)],
-    );
-    let a = at(&s, 1, 2);
-    let b = at(&s, 2, 2);
-    let mut obs = CompactObs::default();
-    s.compact_obs(0, &mut obs);
-    let k = obs.cells.iter().position(|&c| c == a).unwrap();
-    assert_eq!(obs.contents[k][0], object::VICTIM);
-    assert_eq!(obs.contents[k][1], 1, "the medic sees type A");
-    s.compact_obs(1, &mut obs);
-    let k = obs.cells.iter().position(|&c| c == b).unwrap();
-    assert_eq!(
-        obs.contents[k][1], 7,
-        "the engineer sees a regular victim of unknown type"
+        [(1, 1, Dir::East), (2, 5, Dir::East), (2, 1, Dir::East)],
     );
     only(&mut s, 0, Action::Toggle);
-    s.compact_obs(0, &mut obs);
-    let k = obs.cells.iter().position(|&c| c == a).unwrap();
-    assert_eq!(obs.contents[k][1], 8, "stabilized victims show no type");
+    only(&mut s, 0, Action::PickUp);
+    // Facing plain floor: refused, the victim stays carried.
+    pose(&mut s, 0, 1, 2, Dir::South);
+    only(&mut s, 0, Action::ForcedDrop);
+    assert_eq!(s.agents()[0].carrying, Some(0));
+    // Facing the A zone with a B victim: `toggle` refuses to drop it ...
+    pose(&mut s, 0, 1, 3, Dir::East);
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.agents()[0].carrying, Some(0));
+    assert!(s.events().iter().any(|e| matches!(
+        e.kind,
+        EventKind::Refused {
+            reason: Refusal::WrongZone,
+            ..
+        }
+    )));
+    // ... and `forced_drop` puts it down there, for no points.
+    let zone = at(&s, 1, 4);
+    let out = only(&mut s, 0, Action::ForcedDrop);
+    assert_eq!((out.score, out.rewards[0]), (0, 0.0));
+    assert_eq!(s.agents()[0].carrying, None);
+    assert_eq!(s.victim_at(zone), Some(0));
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
+    // It lies in the zone like any victim and can be picked up again.
+    only(&mut s, 0, Action::PickUp);
+    assert_eq!(s.agents()[0].carrying, Some(0));
 }
 
 fn random_inputs(rng: &mut crate::seed::SimRng) -> [AgentInput; 3] {
@@ -492,41 +682,309 @@ fn same_seed_same_episode() {
     assert_ne!(run(5), run(6));
 }
 
-#[test]
-#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-fn randomization_levels() {
-    let mission = crate::catalog::Catalog::builtin();
-    let m = mission.mission("saturn-a").unwrap();
-    let cells: Vec<CellIdx> = m.victims.iter().map(|v| v.cell).collect();
-    let mut types: Vec<_> = m.victims.iter().map(|v| v.victim_type).collect();
-    types.sort();
-    let config = |r| GridConfig {
-        randomization: r,
-        ..GridConfig::default()
-    };
-    let s = GridSim::new(config(Randomization::Victims), 11).unwrap();
-    let now: Vec<CellIdx> = s.victims().iter().map(|v| v.cell.unwrap()).collect();
-    assert_eq!(now, cells);
-    let mut t: Vec<_> = s.victims().iter().map(|v| v.victim_type).collect();
-    assert_ne!(
-        t,
-        m.victims.iter().map(|v| v.victim_type).collect::<Vec<_>>()
-    );
-    t.sort();
-    assert_eq!(t, types);
-    let s = GridSim::new(config(Randomization::All), 11).unwrap();
+/// Cells reachable from `from` by walking (4-neighbour moves): through
+/// rubble when `dig`, never through victims.
+fn reach(s: &GridSim, from: CellIdx, dig: bool) -> Vec<bool> {
+    reach_past(s, from, dig, false)
+}
+
+/// As [`reach`], and through victims too when `past_victims` (they can be
+/// carried or swapped aside).
+fn reach_past(s: &GridSim, from: CellIdx, dig: bool, past_victims: bool) -> Vec<bool> {
     let b = s.building();
+    let pass = |c: CellIdx| {
+        b.cell(c).walkable()
+            && (past_victims || s.victim_at(c).is_none())
+            && (dig || s.rubble()[c as usize] == 0)
+    };
+    let mut seen = vec![false; b.len()];
+    let mut stack = vec![from];
+    seen[from as usize] = true;
+    while let Some(c) = stack.pop() {
+        for m in placement::neighbours(b, c) {
+            if !seen[m as usize] && pass(m) {
+                seen[m as usize] = true;
+                stack.push(m);
+            }
+        }
+    }
+    seen
+}
+
+/// Can a player standing on a `seen` cell face victim `v`?
+fn reaches_victim(s: &GridSim, seen: &[bool], v: usize) -> bool {
+    let cell = s.victims()[v].cell.unwrap();
+    placement::neighbours(s.building(), cell).any(|m| seen[m as usize])
+}
+
+fn top_left(randomization: Randomization, collaboration: Collaboration) -> GridConfig {
+    GridConfig {
+        region: "top-left".to_string(),
+        planning: false,
+        mission_steps: Some(400),
+        randomization,
+        collaboration,
+        ..GridConfig::default()
+    }
+}
+
+/// Every placement of a layout is valid: victims on room floor in reach of
+/// every agent, zones on floor, nothing on a plate, nothing overlapping.
+/// A mission as designed may stack victims (Saturn A's G3 has one reached
+/// only past another), so `past_victims` lets reach go through them.
+fn check_layout(s: &GridSim) {
+    let past_victims = s.config().randomization == Randomization::Fixed;
+    let b = s.building();
+    let mut victims = Vec::new();
     for v in s.victims() {
         let c = v.cell.unwrap();
-        assert_eq!(
-            b.areas[b.area_of(c) as usize].kind,
-            crate::map::AreaKind::Room
+        assert!(!victims.contains(&c), "two victims on one cell");
+        victims.push(c);
+        assert_eq!(s.rubble()[c as usize], 0);
+        assert_eq!(s.zone_type(c), None, "victim in a zone");
+        assert_eq!(s.threat_plate_at(c), None);
+        assert_eq!(s.signal_plate_at(c), None);
+    }
+    for c in 0..b.len() as CellIdx {
+        if s.zone_type(c).is_some() {
+            assert!(b.cell(c).walkable(), "zone on a {:?}", b.cell(c));
+            assert_eq!(s.rubble()[c as usize], 0, "rubble in a zone");
+            assert_eq!(s.threat_plate_at(c), None);
+            assert_eq!(s.signal_plate_at(c), None);
+        }
+        if s.rubble()[c as usize] > 0 && !b.cell(c).walkable() {
+            // Saturn A's own data has three blocks on low furniture.
+            assert!(
+                s.mission().rubble[c as usize] > 0,
+                "rubble put on a {:?}",
+                b.cell(c)
+            );
+        }
+    }
+    for a in s.agents() {
+        let seen = reach_past(s, a.cell, true, past_victims);
+        for v in 0..s.victims().len() {
+            assert!(
+                reaches_victim(s, &seen, v),
+                "an agent cannot reach victim {v}"
+            );
+        }
+        for (z, _) in b.zones.iter().enumerate() {
+            let cells: Vec<CellIdx> = (0..b.len() as CellIdx)
+                .filter(|&c| b.zone_of(c) == Some(z))
+                .collect();
+            assert!(
+                cells.iter().any(|&c| seen[c as usize]),
+                "zone {z} out of reach"
+            );
+        }
+    }
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn randomization_levels_move_victims_then_rubble_and_zones() {
+    let catalog = crate::catalog::Catalog::shared();
+    for region in ["top-left", "full"] {
+        let base = catalog.scenario("saturn-a", region).unwrap();
+        let m = &base.mission;
+        let plan = &base.building;
+        let cells: Vec<CellIdx> = m.victims.iter().map(|v| v.cell).collect();
+        let zones = |b: &crate::map::Building| -> Vec<Option<usize>> {
+            (0..b.len() as CellIdx).map(|c| b.zone_of(c)).collect()
+        };
+        let mut heights: Vec<u8> = m.rubble.iter().copied().filter(|&h| h > 0).collect();
+        heights.sort_unstable();
+        let config = |randomization| GridConfig {
+            region: region.to_string(),
+            randomization,
+            ..GridConfig::default()
+        };
+        // Fixed: the mission as designed.
+        let s = GridSim::new(config(Randomization::Fixed), 11).unwrap();
+        let now: Vec<CellIdx> = s.victims().iter().map(|v| v.cell.unwrap()).collect();
+        assert_eq!(now, cells);
+        assert_eq!(s.rubble(), &m.rubble[..]);
+        check_layout(&s);
+        let mut layouts = Vec::new();
+        for seed in [11, 12] {
+            // Victims: new cells on room floor, types kept, rubble and zones as designed.
+            let s = GridSim::new(config(Randomization::Victims), seed).unwrap();
+            let now: Vec<CellIdx> = s.victims().iter().map(|v| v.cell.unwrap()).collect();
+            assert_ne!(now, cells, "{region}: victims moved");
+            for (v, w) in s.victims().iter().zip(&m.victims) {
+                assert_eq!(v.victim_type, w.victim_type);
+                assert!(placement::room_floor(plan, v.cell.unwrap()));
+            }
+            assert_eq!(zones(s.building()), zones(plan));
+            for c in 0..plan.len() {
+                if !now.contains(&(c as CellIdx)) {
+                    assert_eq!(s.rubble()[c], m.rubble[c], "rubble as designed");
+                }
+            }
+            check_layout(&s);
+            layouts.push(now);
+            // All: victims, rubble and zones move; plates stay.
+            let s = GridSim::new(config(Randomization::All), seed).unwrap();
+            let b = s.building();
+            assert_ne!(zones(b), zones(plan), "{region}: zones moved");
+            for (z, zone) in plan.zones.iter().enumerate() {
+                let shape = |b: &crate::map::Building| -> Vec<(usize, usize)> {
+                    let cs: Vec<(usize, usize)> = (0..b.len() as CellIdx)
+                        .filter(|&c| b.zone_of(c) == Some(z))
+                        .map(|c| b.row_col(c))
+                        .collect();
+                    let (r0, c0) = (
+                        cs.iter().map(|p| p.0).min().unwrap(),
+                        cs.iter().map(|p| p.1).min().unwrap(),
+                    );
+                    cs.iter().map(|&(r, c)| (r - r0, c - c0)).collect()
+                };
+                assert_eq!(shape(b), shape(plan), "zone {} keeps its shape", zone.id);
+            }
+            let mut now_heights: Vec<u8> = s.rubble().iter().copied().filter(|&h| h > 0).collect();
+            now_heights.sort_unstable();
+            assert_eq!(now_heights, heights, "the same rubble, elsewhere");
+            assert_ne!(s.rubble(), &m.rubble[..]);
+            for (k, t) in m.threat_plates.iter().enumerate() {
+                assert_eq!(s.threat_plate_at(t.cell), Some(k as u16));
+            }
+            for (k, p) in m.signal_plates.iter().enumerate() {
+                assert_eq!(s.signal_plate_at(p.cell), Some(k as u16));
+            }
+            for v in s.victims() {
+                assert!(placement::room_floor(b, v.cell.unwrap()));
+            }
+            check_layout(&s);
+        }
+        assert_ne!(
+            layouts[0], layouts[1],
+            "{region}: the layout follows the seed"
         );
     }
-    assert_eq!(
-        s.rubble().iter().filter(|&&h| h > 0).count(),
-        m.rubble.iter().filter(|&&h| h > 0).count()
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn agents_start_where_they_can_reach_the_victims() {
+    // The top-left region has a pocket outside the building, north of its
+    // wall and east of a furniture arc, from which no victim can be reached.
+    let config = top_left(Randomization::Fixed, Collaboration::Mission);
+    let s = GridSim::new(config.clone(), 0).unwrap();
+    let b = s.building();
+    let victim = s.victims()[0].cell.unwrap();
+    let pocket = (0..b.len() as CellIdx)
+        .filter(|&c| {
+            b.cell(c).walkable()
+                && s.rubble()[c as usize] == 0
+                && s.victim_at(c).is_none()
+                && !placement::neighbours(b, victim).any(|m| reach(&s, c, true)[m as usize])
+        })
+        .count();
+    assert!(pocket > 100, "the pocket is there ({pocket} cells)");
+    for seed in 0..100 {
+        let s = GridSim::new(config.clone(), seed).unwrap();
+        check_layout(&s);
+        assert_eq!(crate::trial::sealed_starts(&s), 0, "seed {seed}");
+    }
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn hard_requirement_seals_victims_behind_rubble_and_soft_opens_them() {
+    for level in [
+        Randomization::Fixed,
+        Randomization::Victims,
+        Randomization::All,
+    ] {
+        for seed in 0..20 {
+            let hard = GridSim::new(top_left(level, Collaboration::Hard), seed).unwrap();
+            check_layout(&hard);
+            for a in hard.agents() {
+                let walk = reach(&hard, a.cell, false);
+                for v in 0..hard.victims().len() {
+                    assert!(
+                        !reaches_victim(&hard, &walk, v),
+                        "{level:?} seed {seed}: victim {v} reached without clearing"
+                    );
+                }
+            }
+            let soft = GridSim::new(top_left(level, Collaboration::Soft), seed).unwrap();
+            check_layout(&soft);
+            for a in soft.agents() {
+                let walk = reach(&soft, a.cell, false);
+                for v in 0..soft.victims().len() {
+                    assert!(
+                        reaches_victim(&soft, &walk, v),
+                        "{level:?} seed {seed}: victim {v} needs clearing"
+                    );
+                }
+            }
+        }
+    }
+    // On the full mission too (where G3 stacks two victims, so "every
+    // victim" is every one reachable at all), and the mission's own layout
+    // is neither hard nor soft.
+    let full = |collaboration| GridConfig {
+        collaboration,
+        ..GridConfig::default()
+    };
+    let reached = |s: &GridSim, dig| {
+        let walk = reach(s, s.agents()[0].cell, dig);
+        (0..s.victims().len())
+            .filter(|&v| reaches_victim(s, &walk, v))
+            .count()
+    };
+    let hard = GridSim::new(full(Collaboration::Hard), 3).unwrap();
+    assert_eq!(reached(&hard, false), 0);
+    assert_eq!(reached(&hard, true), hard.victims().len() - 1);
+    let soft = GridSim::new(full(Collaboration::Soft), 3).unwrap();
+    assert_eq!(reached(&soft, false), soft.victims().len() - 1);
+    let mission = GridSim::new(full(Collaboration::Mission), 3).unwrap();
+    let open = reached(&mission, false);
+    assert!(
+        0 < open && open < mission.victims().len() - 1,
+        "{open} open"
     );
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn hard_requirement_makes_the_engineer_dig_first() {
+    // One room, no doors: the victim is ringed with rubble.
+    let rows = [
+        "#########",
+        "#.......#",
+        "#...A...#",
+        "#.......#",
+        "#########",
+    ];
+    let config = GridConfig {
+        collaboration: Collaboration::Hard,
+        ..plain()
+    };
+    let mut s = sim(&rows, config);
+    let victim = at(&s, 2, 4);
+    for m in placement::neighbours(s.building(), victim) {
+        assert!(s.rubble()[m as usize] > 0, "ring cell {m} filled");
+    }
+    poses(
+        &mut s,
+        [(2, 2, Dir::East), (2, 1, Dir::East), (1, 1, Dir::East)],
+    );
+    // The medic cannot get to the victim ...
+    only(&mut s, 0, Action::Forward1);
+    assert_eq!(s.agents()[0].cell, at(&s, 2, 2));
+    // ... the engineer clears the rubble, then the medic reaches it.
+    pose(&mut s, 0, 1, 3, Dir::South);
+    pose(&mut s, 1, 2, 2, Dir::East);
+    while s.rubble()[at(&s, 2, 3) as usize] > 0 {
+        only(&mut s, 1, Action::Toggle);
+    }
+    pose(&mut s, 1, 3, 1, Dir::East);
+    pose(&mut s, 0, 2, 3, Dir::East);
+    only(&mut s, 0, Action::Toggle);
+    assert_eq!(s.victims()[0].state, VictimState::Stabilized);
 }
 
 #[test]
@@ -574,6 +1032,15 @@ fn bad_configs_are_errors() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("fov.range"), "{e}");
+    let e = GridConfig::from_json("cfg.json", r#"{"allow_hand_over": true}"#).unwrap_err();
+    assert!(e.to_string().contains("allow_hand_over"), "{e}");
+    let e = GridConfig::from_json("cfg.json", r#"{"collaboration": "medium"}"#).unwrap_err();
+    assert!(
+        e.to_string().contains("collaboration") && e.to_string().contains("medium"),
+        "{e}"
+    );
+    let c = GridConfig::from_json("cfg.json", r#"{"collaboration": "hard"}"#).unwrap();
+    assert_eq!(c.collaboration, Collaboration::Hard);
 }
 
 #[cfg(not(target_arch = "wasm32"))]

@@ -96,7 +96,14 @@ pub(super) fn event_data(sim: &GridSim, players: &[Player; N_AGENTS], e: &Event)
             victim_id: victim(*v).id.clone(),
             victim_type: victim_label(*victim_type, *stabilized),
         }),
+        // A swapped victim is lifted aside and put down on the carrier's old
+        // cell: for the testbed's readers, a victim placed there.
         EventKind::VictimDropped {
+            victim: v,
+            victim_type,
+            stabilized,
+        }
+        | EventKind::VictimSwapped {
             victim: v,
             victim_type,
             stabilized,
