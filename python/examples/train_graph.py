@@ -3,8 +3,11 @@
 One network, shared by the three agents, maps an agent's observation (its
 rows of the graph, its agent row, its one-hot index) to a masked categorical
 over its actions and a value. ``usar.VecGraphEnv`` steps E environments of the
-left region per call; every agent of every environment is one sample, and all
-agents learn from the team reward. Advantages are n-step returns with GAE.
+left region per call; every agent of every environment is one sample. The
+agents learn from the team reward (``--reward team``, the default) or each
+from its own (``--reward own``: ``VecGraphEnv.agent_rewards`` under the
+config's ``agent_rewards="own"``, the thesis's per-agent rewards).
+Advantages are n-step returns with GAE.
 
 The untrained and the trained policy are evaluated on the same fixed
 episodes (evaluation seed, one episode per environment), sampling their
@@ -51,7 +54,7 @@ class Policy(nn.Module):
 
 
 def env_kwargs(args) -> dict:
-    return {"region": args.region, "max_steps": args.max_steps}
+    return {"region": args.region, "max_steps": args.max_steps, "agent_rewards": "own"}
 
 
 @torch.no_grad()
@@ -90,11 +93,16 @@ def train(policy: Policy, args, log=print) -> list[tuple[int, float]]:
             dist, value = policy(obs, mask)
             act = dist.sample()
             _, r, d, _ = v.step(act.numpy().astype(np.uint32))
+            if args.reward == "own":
+                r = v.agent_rewards  # (E, N)
+            else:
+                r = np.repeat(r[:, None], n, axis=1)
             logps.append(dist.log_prob(act))
             values.append(value)
             ents.append(dist.entropy())
-            # The team reward, scaled, for every agent; an episode's end cuts the return.
-            rewards.append(torch.from_numpy(r / args.reward_scale).float()[:, None].expand(-1, n))
+            # Scaled (a copy: the batch's buffers change at the next step); an
+            # episode's end cuts the return.
+            rewards.append(torch.from_numpy(r / args.reward_scale).float())
             dones.append(torch.from_numpy(d.astype(np.float32))[:, None].expand(-1, n))
             done_m1 += [v.finished(i)["m1"] for i in np.flatnonzero(d)]
             obs, mask = agent_obs(v), torch.from_numpy(v.masks.copy())
@@ -144,6 +152,7 @@ def parse_args(argv=None):
     p.add_argument("--entropy-coef", type=float, default=0.01)
     p.add_argument("--value-coef", type=float, default=0.5)
     p.add_argument("--max-grad-norm", type=float, default=0.5)
+    p.add_argument("--reward", choices=["team", "own"], default="team", help="what each agent learns from")
     p.add_argument("--reward-scale", type=float, default=10.0)
     p.add_argument("--seed", type=int, default=0, help="training environments' and torch's seed")
     p.add_argument("--eval-seed", type=int, default=1_000_000)

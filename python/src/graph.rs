@@ -98,13 +98,15 @@ impl GraphCore {
     /// Steps one action index per agent. With `invalid_as_still`, an action
     /// the mask forbids is replaced by `still` (and reported in the returned
     /// list); otherwise it raises `ValueError` with the simulator's reason.
-    /// Returns (team reward, terminated, truncated, replaced per agent).
+    /// Returns (team reward, each agent's reward (per the config's
+    /// `agent_rewards`), terminated, truncated, replaced per agent).
     #[pyo3(signature = (actions, invalid_as_still=true))]
+    #[allow(clippy::type_complexity)]
     fn step(
         &mut self,
         mut actions: Vec<u32>,
         invalid_as_still: bool,
-    ) -> PyResult<(f32, bool, bool, Vec<bool>)> {
+    ) -> PyResult<(f32, Vec<f32>, bool, bool, Vec<bool>)> {
         let n = self.env.n_agents();
         let still = (self.env.n_nodes() + ACT_STILL) as u32;
         let mut replaced = vec![false; actions.len()];
@@ -120,7 +122,13 @@ impl GraphCore {
             .env
             .step(&actions)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok((out.reward, out.terminated, out.truncated, replaced))
+        Ok((
+            out.reward,
+            out.agent_rewards().to_vec(),
+            out.terminated,
+            out.truncated,
+            replaced,
+        ))
     }
 
     /// Per-agent flat observations float32 (N, D) and masks int8 (N, A).
@@ -210,6 +218,12 @@ impl GraphCore {
         to_py(py, self.env.stats())
     }
 
+    /// Each agent's rewards summed over the episode so far (per the config's
+    /// `agent_rewards`).
+    fn episode_agent_rewards(&self) -> Vec<f32> {
+        self.env.episode_agent_rewards().to_vec()
+    }
+
     /// The last step's events as dicts.
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py(py, &self.env.events())
@@ -222,8 +236,9 @@ impl GraphCore {
     /// Runs `actions` (int (T, N)) from a reset with `seed` in one Rust loop,
     /// resetting with `usar.child_seed(seed, k)` after the k-th episode ends:
     /// (state hash after each step uint64 (T,), team reward float32 (T,),
-    /// done (T,) bool). An invalid action raises. The reference the tests
-    /// compare `GraphEnv` and `VecGraph` with.
+    /// each agent's reward float32 (T, N), done (T,) bool). An invalid
+    /// action raises. The reference the tests compare `GraphEnv` and
+    /// `VecGraph` with.
     #[staticmethod]
     #[allow(clippy::type_complexity)]
     fn trace<'py>(
@@ -234,12 +249,14 @@ impl GraphCore {
     ) -> PyResult<(
         Bound<'py, PyArray1<u64>>,
         Bound<'py, PyArray1<f32>>,
+        Bound<'py, PyAny>,
         Bound<'py, PyArray1<bool>>,
     )> {
         let cfg = graph_config(py, to_value(Some(config))?)?;
         let map = build_map(py, &cfg)?;
         let mut env = GraphEnv::new(map, cfg.env, seed).map_err(|e| graph_error(py, &e))?;
         let (mut hashes, mut rewards, mut dones) = (Vec::new(), Vec::new(), Vec::new());
+        let mut agent_rewards = Vec::new();
         let mut episode = 0;
         for (t, a) in actions.iter().enumerate() {
             let out = env
@@ -247,15 +264,21 @@ impl GraphCore {
                 .map_err(|e| PyValueError::new_err(format!("step {t}: {e}")))?;
             hashes.push(env.state_hash());
             rewards.push(out.reward);
+            agent_rewards.extend_from_slice(out.agent_rewards());
             dones.push(out.done);
             if out.done {
                 episode += 1;
                 env.reset(usar_core::seed::child_seed(seed, episode));
             }
         }
+        let agent_rewards = agent_rewards
+            .into_pyarray(py)
+            .reshape([actions.len(), env.n_agents()])?
+            .into_any();
         Ok((
             hashes.into_pyarray(py),
             rewards.into_pyarray(py),
+            agent_rewards,
             dones.into_pyarray(py),
         ))
     }
@@ -278,6 +301,7 @@ pub struct VecGraph {
     state_graph: Py<PyArrayDyn<f32>>,
     state_agent: Py<PyArrayDyn<f32>>,
     rewards: Py<PyArrayDyn<f32>>,
+    agent_rewards: Py<PyArrayDyn<f32>>,
     dones: Py<PyArrayDyn<u8>>,
 }
 
@@ -307,6 +331,7 @@ impl VecGraph {
         let v = &self.venv;
         fill(py, &self.mask, v.masks())?;
         fill(py, &self.rewards, v.rewards())?;
+        fill(py, &self.agent_rewards, v.agent_rewards())?;
         fill(py, &self.dones, v.dones())?;
         if self.observations {
             fill(py, &self.graph, v.obs_graph())?;
@@ -335,8 +360,8 @@ impl VecGraph {
 impl VecGraph {
     /// `n_envs` environments for `config`; environment i's k-th episode has
     /// parent seed `child_seed(child_seed(seed, i), k)`. `observations` and
-    /// `state` choose which buffers each step copies out (masks, rewards and
-    /// dones always).
+    /// `state` choose which buffers each step copies out (masks, team and
+    /// agent rewards and dones always).
     #[new]
     #[pyo3(signature = (config=None, n_envs=64, seed=0, auto_reset=true, observations=true, state=false))]
     fn new(
@@ -362,6 +387,7 @@ impl VecGraph {
             state_graph: zeros(py, with_e(e, &s.state_graph)),
             state_agent: zeros(py, with_e(e, &s.state_agent)),
             rewards: zeros(py, vec![e]),
+            agent_rewards: zeros(py, vec![e, s.agent[0]]),
             dones: zeros(py, vec![e]),
             venv,
             cfg,
@@ -459,6 +485,14 @@ impl VecGraph {
     #[getter]
     fn rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f32>> {
         self.rewards.bind(py).clone()
+    }
+
+    /// float32 (E, N): each agent's reward of the last step, per the config's
+    /// `agent_rewards` (`own`: the agent that acted earns each event's
+    /// reward, they sum to the team reward; `shared`: the team reward).
+    #[getter]
+    fn agent_rewards<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f32>> {
+        self.agent_rewards.bind(py).clone()
     }
 
     /// uint8 (E,): the last step ended the episode (with `auto_reset` the

@@ -13,7 +13,7 @@ def test_defaults_are_the_rust_defaults():
     assert usar.GridEnv().config == c
     g = usar.graph_config()
     assert g["region"] == "left" and list(g["roles"]) == ["engineer", "medic", "transporter"]
-    assert "rewards" in g and "build" in g
+    assert "rewards" in g and "build" in g and g["agent_rewards"] == "own"
     assert usar.GraphEnv().config == g
 
 
@@ -32,6 +32,7 @@ def test_defaults_are_the_rust_defaults():
         (lambda: usar.GraphEnv(rewards={"rubble_cleard": 1.0}), "rewards.rubble_cleard"),
         (lambda: usar.GraphEnv(build={"rubble": "lots"}), "build.rubble"),
         (lambda: usar.GraphEnv(randomize=3), "randomize"),
+        (lambda: usar.GraphEnv(agent_rewards="mine"), "agent_rewards"),
         (lambda: usar.GraphEnv(roles=[]), "roles"),
         (lambda: usar.GraphEnv(region=5), "region"),
         (lambda: usar.VecGraphEnv(n_envs=0), "n_envs"),

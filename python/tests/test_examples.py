@@ -49,9 +49,11 @@ def test_example_trains_and_evaluates():
     tg.evaluate(policy, args)
 
 
-def test_example_main_prints_both_evaluations(capsys):
+@pytest.mark.parametrize("reward", ["team", "own"])
+def test_example_main_prints_both_evaluations(capsys, reward):
     load_example().main(
-        ["--updates", "2", "--envs", "4", "--rollout", "4", "--max-steps", "20", "--eval-episodes", "3"]
+        ["--updates", "2", "--envs", "4", "--rollout", "4", "--max-steps", "20", "--eval-episodes", "3",
+         "--reward", reward]
     )
     out = capsys.readouterr().out
     assert re.search(r"^untrained: M1 [\d.]+ ± [\d.]+, team return", out, re.M)

@@ -41,35 +41,70 @@ def test_spaces():
     assert env.state().shape == env.state_space.shape
 
 
-def run_masked_random(env, seed, steps, rng):
-    """Steps a masked random team; returns the applied actions, hashes, rewards, dones."""
+def run_masked_random(env, seed, steps):
+    """Steps a masked random team; returns the applied actions, hashes, team
+    rewards, each agent's rewards (T, N) and dones, checking each episode's
+    summed agent rewards as it ends."""
     obs, _ = env.reset(seed=seed)
-    acts, hashes, rewards, dones = [], [], [], []
+    acts, hashes, team, agent_rewards, dones = [], [], [], [], []
+    episode = np.zeros(len(env.possible_agents))
     for _ in range(steps):
         joint = {a: int(env.action_space(a).sample(obs[a]["action_mask"])) for a in env.agents}
         acts.append([joint[a] for a in env.possible_agents])
-        obs, rew, term, trunc, _ = env.step(joint)
+        obs, rew, term, trunc, infos = env.step(joint)
         hashes.append(env.state_hash())
-        rewards.append(rew[env.possible_agents[0]])
+        assert list(rew) == env.possible_agents
+        agent_rewards.append([rew[a] for a in env.possible_agents])
+        team.append(infos[env.possible_agents[0]]["team_reward"])
+        assert all(i["team_reward"] == team[-1] for i in infos.values())
+        episode += agent_rewards[-1]
+        np.testing.assert_allclose(list(env.episode_agent_rewards().values()), episode, rtol=1e-6)
         done = term[env.possible_agents[0]] or trunc[env.possible_agents[0]]
         dones.append(done)
         if done:
             obs, _ = env.reset()
-    return acts, hashes, rewards, dones
+            episode[:] = 0
+            assert list(env.episode_agent_rewards().values()) == [0.0] * len(episode)
+    return acts, hashes, team, np.array(agent_rewards, dtype=np.float32), dones
 
 
+@pytest.mark.parametrize("agent_rewards", ["own", "shared"])
 @pytest.mark.parametrize("region", ["left", "middle", "right"])
-def test_equals_the_rust_environment(region):
-    env = usar.GraphEnv(region=region, max_steps=120)
+def test_equals_the_rust_environment(region, agent_rewards):
+    env = usar.GraphEnv(region=region, max_steps=120, agent_rewards=agent_rewards)
     for a in env.possible_agents:
         env.action_space(a).seed(9)
-    acts, hashes, rewards, dones = run_masked_random(env, 1234, 400, None)
+    acts, hashes, team, per_agent, dones = run_masked_random(env, 1234, 400)
     assert sum(dones) >= 3  # several episodes, each next one from child_seed(1234, k)
-    h, r, d = usar.GraphEnv.trace(env.config, 1234, acts)
+    h, r, ar, d = usar.GraphEnv.trace(env.config, 1234, acts)
     assert h.tolist() == hashes
-    np.testing.assert_array_equal(r, np.array(rewards, dtype=np.float32))
+    np.testing.assert_array_equal(r, np.array(team, dtype=np.float32))
+    np.testing.assert_array_equal(ar, per_agent)
     assert d.tolist() == dones
-    assert sum(rewards) > 0
+    assert sum(team) > 0
+    if agent_rewards == "shared":
+        np.testing.assert_array_equal(per_agent, np.repeat(r[:, None], 3, axis=1))
+    else:
+        np.testing.assert_allclose(per_agent.sum(axis=1), r, rtol=1e-6)
+        assert (per_agent > 0).sum(axis=0).min() > 0  # every agent earned something of its own
+        assert ((per_agent > 0).sum(axis=1) < 3).any()  # and not always all of them
+
+
+def test_own_rewards_go_to_the_agent_that_acted():
+    """Events name their agent: under `own` each agent's reward is the sum of its events' rewards."""
+    env = usar.GraphEnv(region="right", max_steps=300)
+    rng = np.random.default_rng(5)
+    obs, _ = env.reset(seed=21)
+    kinds = set()
+    while env.agents:
+        joint = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+        obs, rew, _, _, _ = env.step(joint)
+        mine = dict.fromkeys(env.possible_agents, 0.0)
+        for e in env.events():
+            mine[env.possible_agents[e["agent"]]] += e["reward"]
+            kinds.add(e["kind"])
+        assert rew == pytest.approx(mine)
+    assert len(kinds) >= 3
 
 
 def test_invalid_actions():

@@ -6,21 +6,26 @@ import pytest
 import usar
 
 
-def test_batch_equals_single_environments():
+@pytest.mark.parametrize("agent_rewards", ["own", "shared"])
+def test_batch_equals_single_environments(agent_rewards):
     e, seed = 5, 7
-    v = usar.VecGraphEnv(n_envs=e, region="left", seed=seed, state=True, max_steps=25)
-    singles = [usar.GraphEnv(region="left", max_steps=25) for _ in range(e)]
+    cfg = {"max_steps": 25, "agent_rewards": agent_rewards}
+    v = usar.VecGraphEnv(n_envs=e, region="left", seed=seed, state=True, config=cfg)
+    singles = [usar.GraphEnv(region="left", config=cfg) for _ in range(e)]
     obs = [s.reset(seed=usar.child_seed(usar.child_seed(seed, i), 0))[0] for i, s in enumerate(singles)]
     episode = [0] * e
     rng = np.random.default_rng(3)
     n, g = v.n_agents, v.n_nodes
     finished = 0
+    earned = np.zeros(n, dtype=int)
     for _ in range(120):
         acts = usar.masked_random_actions(v.masks, rng)
         vobs, rewards, dones, masks = v.step(acts)
         for i, s in enumerate(singles):
-            o, rew, term, trunc, _ = s.step(dict(zip(s.possible_agents, acts[i].tolist())))
-            assert rewards[i] == rew["engineer"]
+            o, rew, term, trunc, info = s.step(dict(zip(s.possible_agents, acts[i].tolist())))
+            assert rewards[i] == info["engineer"]["team_reward"]
+            assert v.agent_rewards[i].tolist() == [rew[a] for a in s.possible_agents]
+            earned += v.agent_rewards[i] != 0
             done = term["engineer"] or trunc["engineer"]
             assert bool(dones[i]) == done
             if done:
@@ -38,6 +43,7 @@ def test_batch_equals_single_environments():
             state = np.concatenate([vobs["state_graph"][i].reshape(-1), vobs["state_agent"][i].reshape(-1)])
             np.testing.assert_array_equal(state, s.state())
     assert finished >= e
+    assert (earned > 0).all()
 
 
 def test_buffers_are_overwritten_in_place():
@@ -46,6 +52,10 @@ def test_buffers_are_overwritten_in_place():
     obs, rewards, dones, masks = v.step(np.full((3, v.n_agents), v.still))
     assert obs["graph"] is graph and masks is v.masks
     assert masks.dtype == np.uint8 and masks.shape == (3, v.n_agents, v.n_actions)
+    assert v.agent_rewards.dtype == np.float32 and v.agent_rewards.shape == (3, v.n_agents)
+    agent_rewards = v.agent_rewards
+    v.step(np.full((3, v.n_agents), v.still))
+    assert v.agent_rewards is agent_rewards
 
 
 def test_invalid_action_rejects_the_batch():

@@ -29,7 +29,11 @@ class GraphEnv(ParallelEnv):
     such an action is replaced by ``still`` and the agent's info says
     ``invalid_action: True``; with ``"raise"`` it raises ``ValueError``.
 
-    Rewards: the team reward, given to every agent. Config fields: ``mission``,
+    Rewards: each agent's own reward, as the config's ``agent_rewards`` says
+    (``"own"``, the default: each event's reward goes to the agent that acted,
+    e.g. an evacuation's to its carrier, and the agents' rewards sum to the
+    team reward; ``"shared"``: every agent receives the team reward). The team
+    reward is in every agent's ``infos[agent]["team_reward"]``. Config fields: ``mission``,
     ``region``, ``build`` (``BuildOptions``) and ``EnvConfig``'s
     (``crate/src/graph/env.rs``: roles, max_steps, randomize, rewards, ...).
     """
@@ -106,13 +110,17 @@ class GraphEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("the episode is over: call reset()")
         acts = [int(actions.get(a, self.still)) for a in self.possible_agents]
-        reward, terminated, truncated, replaced = self._core.step(acts, self.invalid_action == "still")
+        team, agent_rewards, terminated, truncated, replaced = self._core.step(acts, self.invalid_action == "still")
         live = self.agents
         observations = self._obs()
-        rewards = dict.fromkeys(live, float(reward))
+        rewards = {a: agent_rewards[i] for i, a in enumerate(self.possible_agents) if a in live}
         terminations = dict.fromkeys(live, terminated)
         truncations = dict.fromkeys(live, truncated)
-        infos = {a: {"invalid_action": replaced[i]} for i, a in enumerate(self.possible_agents) if a in live}
+        infos = {
+            a: {"invalid_action": replaced[i], "team_reward": team}
+            for i, a in enumerate(self.possible_agents)
+            if a in live
+        }
         if terminated or truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
@@ -139,6 +147,10 @@ class GraphEnv(ParallelEnv):
         """The episode's counters (``EpisodeStats``: m1, rewards, evacuations, ...)."""
         return self._core.stats()
 
+    def episode_agent_rewards(self) -> dict[str, float]:
+        """Each agent's rewards summed over the episode so far (per ``agent_rewards``)."""
+        return dict(zip(self.possible_agents, self._core.episode_agent_rewards()))
+
     def events(self) -> list[dict]:
         return self._core.events()
 
@@ -146,8 +158,9 @@ class GraphEnv(ParallelEnv):
         return self._core.agent_nodes()
 
     @staticmethod
-    def trace(config: dict[str, Any], seed: int, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def trace(config: dict[str, Any], seed: int, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The Rust environment stepping ``actions`` (T, N) from ``seed`` in one
         loop (episode k after the first from ``child_seed(seed, k)``): (state
-        hash, team reward, done) after each step."""
+        hash (T,), team reward (T,), each agent's reward (T, N), done (T,))
+        after each step."""
         return _usar.GraphCore.trace(config, seed, np.asarray(actions, dtype=np.uint32).tolist())

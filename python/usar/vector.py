@@ -17,7 +17,10 @@ class VecGraphEnv:
     masks)``: ``obs`` a dict of ``graph`` float32 (E, N, G, 14), ``agent``
     (E, N, 6), ``agent_id`` (E, N, N) (and ``state_graph``, ``state_agent``
     with ``state=True``), ``rewards`` float32 (E,) (the team reward),
-    ``dones`` uint8 (E,), ``masks`` uint8 (E, N, A). These arrays are owned by
+    ``dones`` uint8 (E,), ``masks`` uint8 (E, N, A). Each agent's reward is in
+    ``agent_rewards`` float32 (E, N), as the config's ``agent_rewards`` says
+    (``"own"``, the default: the agent that acted earns each event's reward;
+    ``"shared"``: the team reward for everyone). These arrays are owned by
     the batch and overwritten in place by the next step (one copy from the
     simulator's buffers per call, none per agent): copy what you keep.
 
@@ -55,6 +58,7 @@ class VecGraphEnv:
         if state:
             self.obs.update(state_graph=self._v.state_graph, state_agent=self._v.state_agent)
         self.rewards: np.ndarray = self._v.rewards
+        self.agent_rewards: np.ndarray = self._v.agent_rewards
         self.dones: np.ndarray = self._v.dones
         self.masks: np.ndarray = self._v.masks
 
