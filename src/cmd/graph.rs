@@ -29,8 +29,9 @@ pub enum GraphCommand {
         map: MapArgs,
         #[arg(long, default_value_t = 100)]
         episodes: u32,
-        /// Parent seed: episode k uses child_seed(seed, k).
-        #[arg(long, default_value_t = 0)]
+        /// Parent seed: episode k uses child_seed(seed, k) (`entropy`: drawn
+        /// from the system and printed).
+        #[arg(long, default_value = "entropy", value_parser = super::seed_arg)]
         seed: u64,
         #[arg(long, value_enum, default_value_t = RandomizeArg::Contents)]
         randomize: RandomizeArg,
@@ -172,6 +173,7 @@ pub fn run(cmd: GraphCommand) -> Result<()> {
                         cell(&r[2])
                     );
                 }
+                println!("\n{episodes} episodes per cell, parent seed {seed}.");
             }
         }
     }
