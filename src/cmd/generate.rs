@@ -21,7 +21,7 @@ use std::time::Instant;
 use usar_core::advisor::{AdvisorMode, Engine};
 use usar_core::agents::AgentParams;
 use usar_core::features::{FeatureTracker, MissionFeatures};
-use usar_core::grid::{GridConfig, GridSim, N_AGENTS, Randomization};
+use usar_core::grid::{Collaboration, GridConfig, GridSim, N_AGENTS, Randomization};
 use usar_core::log::{MS_PER_STEP, Message};
 use usar_core::role::Role;
 use usar_core::stats::mean_ci95;
@@ -389,38 +389,60 @@ pub fn eval_settings() -> Vec<(&'static str, GridConfig)> {
         ..GridConfig::default()
     };
     // The thesis's small map: 100 s episodes without a planning stage.
-    let top_left = |randomization, critical_radius| GridConfig {
+    let top_left = |randomization, collaboration, critical_radius| GridConfig {
         region: "top-left".to_string(),
         planning: false,
         mission_steps: Some(400),
         randomization,
+        collaboration,
         critical_radius,
         ..GridConfig::default()
     };
+    let (fixed, victims, all) = (
+        Randomization::Fixed,
+        Randomization::Victims,
+        Randomization::All,
+    );
+    let (mission, hard, soft) = (
+        Collaboration::Mission,
+        Collaboration::Hard,
+        Collaboration::Soft,
+    );
     vec![
         ("Saturn A, full mission", saturn("saturn-a")),
         ("Saturn B, full mission", saturn("saturn-b")),
         ("Saturn C, full mission", saturn("saturn-c")),
         ("Saturn D, full mission", saturn("saturn-d")),
         (
-            "top-left, fixed, hard requirement (radius 2)",
-            top_left(Randomization::Fixed, 2),
+            "top-left, fixed, mission's rubble",
+            top_left(fixed, mission, 2),
         ),
         (
-            "top-left, fixed, soft requirement (radius 6)",
-            top_left(Randomization::Fixed, SOFT_RADIUS),
+            "top-left, fixed, hard requirement",
+            top_left(fixed, hard, 2),
+        ),
+        (
+            "top-left, fixed, soft requirement",
+            top_left(fixed, soft, 2),
+        ),
+        (
+            "top-left, fixed, mission's rubble, critical radius 6",
+            top_left(fixed, mission, WIDE_CRITICAL_RADIUS),
         ),
         (
             "top-left, victims randomized",
-            top_left(Randomization::Victims, 2),
+            top_left(victims, mission, 2),
         ),
-        ("top-left, all randomized", top_left(Randomization::All, 2)),
+        ("top-left, all randomized", top_left(all, mission, 2)),
     ]
 }
 
-/// Critical radius of the "soft" collaboration requirement: a second player
-/// anywhere within 6 cells (about the size of the region's rooms) suffices.
-pub const SOFT_RADIUS: u32 = 6;
+/// A wider `critical_radius`: a second player anywhere within 6 cells
+/// (about the size of the region's rooms) lets the medic triage a critical
+/// victim. This table once read it as the thesis's "soft" requirement, which
+/// the thesis never defines so; the soft and hard requirements are now
+/// `GridConfig::collaboration`, and this row stays as a setting of its own.
+pub const WIDE_CRITICAL_RADIUS: u32 = 6;
 
 fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
     let n = args.episodes;

@@ -75,11 +75,16 @@ pub fn marker_colour(roles: &[Role; N_AGENTS], code: u8) -> [f32; 3] {
 /// Colour of a victim code (see [`usar_core::grid::victim_code`]).
 pub fn victim_colour(code: u8) -> [f32; 3] {
     match code {
-        1 => [0.98, 0.85, 0.15],         // A abrasion
-        2 => [0.98, 0.50, 0.10],         // B bone damage
-        3 => [0.95, 0.10, 0.60],         // C critical
-        7 => [0.95, 0.95, 0.95],         // regular, type unknown to this role
-        4..=6 | 8 => [0.20, 0.85, 0.80], // stabilized
+        1 => [0.98, 0.85, 0.15], // A abrasion
+        2 => [0.98, 0.50, 0.10], // B bone damage
+        3 => [0.95, 0.10, 0.60], // C critical
+        7 => [0.95, 0.95, 0.95], // regular, type unknown to this role
+        // Stabilized: teal, tinted with the type's colour when this role
+        // knows it (the medic, under task-based visibility).
+        4 => [0.59, 0.85, 0.48],
+        5 => [0.59, 0.68, 0.45],
+        6 => [0.58, 0.48, 0.70],
+        8 => [0.20, 0.85, 0.80], // stabilized, type unknown to this role
         _ => [1.0, 0.0, 1.0],
     }
 }
