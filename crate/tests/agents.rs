@@ -733,3 +733,54 @@ fn plain_environment_without_optional_features() {
         "no markers when the feature is off"
     );
 }
+
+/// The planning agents still play the thesis's top-left configurations:
+/// victims behind rubble (hard), opened (soft), and victims, rubble and
+/// zones moved (the agents know where the moved zones are, not their types).
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn planning_agents_score_at_every_requirement_and_randomization_level() {
+    use usar_core::grid::{Collaboration, Randomization};
+    use usar_core::trial::{Players, Trial, TrialConfig, play};
+    for (randomization, collaboration) in [
+        (Randomization::Fixed, Collaboration::Hard),
+        (Randomization::Fixed, Collaboration::Soft),
+        (Randomization::Victims, Collaboration::Mission),
+        (Randomization::All, Collaboration::Mission),
+    ] {
+        let config = GridConfig {
+            region: "top-left".to_string(),
+            randomization,
+            collaboration,
+            ..config(400)
+        };
+        let mut cleared_first = 0;
+        let mut score = 0;
+        for seed in 0..3 {
+            let seats = Players::Planners.seats();
+            let mut trial = Trial::new(TrialConfig::new(config.clone(), seed, seats)).unwrap();
+            let (mut cleared, mut stabilized_before_clearing) = (false, false);
+            while !trial.done() {
+                trial.step(&[None; N_AGENTS], 0).unwrap();
+                for e in trial.sim().events() {
+                    match e.kind {
+                        EventKind::RubbleCleared { .. } => cleared = true,
+                        EventKind::VictimStabilized { .. } if !cleared => {
+                            stabilized_before_clearing = true
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            cleared_first += usize::from(!stabilized_before_clearing);
+            score += play(&mut trial).score;
+        }
+        assert!(score > 0, "{randomization:?} {collaboration:?}: M1 {score}");
+        if collaboration == Collaboration::Hard {
+            assert_eq!(
+                cleared_first, 3,
+                "under the hard requirement rubble is cleared first"
+            );
+        }
+    }
+}

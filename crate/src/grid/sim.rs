@@ -313,7 +313,7 @@ impl GridSim {
             }
             self.building
                 .shift_zones(&shifts)
-                .map_err(|e| invalid(e.to_string()))?;
+                .map_err(&invalid)?;
         }
         let building = &self.building;
         self.zone_type = (0..n as CellIdx)
@@ -324,7 +324,7 @@ impl GridSim {
             .collect();
 
         // Victims and rubble.
-        let mut victim_cells = plan_victims.clone();
+        let mut victim_cells = plan_victims;
         self.rubble = m.rubble.clone();
         if level != Randomization::Fixed {
             let zone_type = &self.zone_type;
