@@ -6,7 +6,8 @@
 # Needs: rustup target wasm32-unknown-unknown, wasm-pack, wasm-bindgen 0.2.130 on PATH.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-wasm-pack build web --profile wasm-release --target web --out-dir ../static/pkg --no-typescript
+# The API's TypeScript declarations (usar_web.d.ts, with web/src/api.d.ts) ship with the package.
+wasm-pack build web --profile wasm-release --target web --out-dir ../static/pkg
 rm -f static/pkg/.gitignore static/pkg/package.json static/pkg/README.md
 # tract's wasm kernels need SIMD (every current browser has it): without it one forecast
 # takes about 12 ms in headless Chromium, with it about 4 (README, "Performance").

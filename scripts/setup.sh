@@ -85,6 +85,13 @@ if $browser; then
       (cd tests && npm install --no-audit --no-fund)
     fi
   fi
+  # jsPsych for the embedding examples (static/embed), pinned by its lockfile.
+  if [ -d static/embed/node_modules/jspsych ]; then
+    log "static/embed/node_modules present"
+  else
+    log "npm ci in static/embed/"
+    (cd static/embed && npm ci --no-audit --no-fund)
+  fi
 fi
 
 # The Python package's venv (python/): maturin and the test requirements,

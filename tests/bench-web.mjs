@@ -201,15 +201,22 @@ async function frameTime(browser, base, mode, { seconds, windows: minWindows }) 
   // #perf attributes of a frame in one go, before the observer runs.
   await page.addInitScript(() => {
     window.__perfSamples = [];
+    // The mission's screen (and #perf) is put in by the API after the page
+    // loaded: watch for it, then for #perf's publications.
+    const watch = (el) => new MutationObserver(() => {
+      const n = Number(el.dataset.frames);
+      const avg = Number(el.dataset.frameMsAvg);
+      const s = window.__perfSamples;
+      if (n > 0 && Number.isFinite(avg) && (s.length === 0 || s[s.length - 1][0] !== n)) s.push([n, avg, performance.now()]);
+    }).observe(el, { attributes: true });
     document.addEventListener('DOMContentLoaded', () => {
-      const el = document.querySelector('#perf');
-      if (!el) return;
-      new MutationObserver(() => {
-        const n = Number(el.dataset.frames);
-        const avg = Number(el.dataset.frameMsAvg);
-        const s = window.__perfSamples;
-        if (n > 0 && Number.isFinite(avg) && (s.length === 0 || s[s.length - 1][0] !== n)) s.push([n, avg, performance.now()]);
-      }).observe(el, { attributes: true });
+      const found = new MutationObserver(() => {
+        const el = document.querySelector('#perf');
+        if (!el) return;
+        found.disconnect();
+        watch(el);
+      });
+      found.observe(document.body, { childList: true, subtree: true });
     });
   });
   const url = base + MODES[mode];

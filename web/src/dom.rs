@@ -1,7 +1,7 @@
 //! The DOM layer: the page's element ids and small helpers over `web_sys`.
 //!
 //! Every element id the Rust code touches is a constant here, so a renamed id
-//! in `index.html` (or one the end-to-end tests look for) has one place to
+//! in `game.html` (or one the end-to-end tests look for) has one place to
 //! change, and `grep` finds every user. This module imports nothing else from
 //! the crate; everything above it (drawing, shell, pages) may use it.
 
@@ -12,11 +12,9 @@ use web_sys::{
     KeyboardEvent, Window,
 };
 
-// Start screen.
-/// The mode and role chooser, shown when no mode is given.
-pub const START: &str = "start";
-/// Why the chooser is shown (an unknown mode).
-pub const START_NOTE: &str = "start-note";
+/// The mission's screen (the HUD, the canvas, the side panels, the end
+/// screen), which `Mission.create` puts into the element it is given.
+pub const GAME_HTML: &str = include_str!("game.html");
 
 // The game screen and its HUD.
 /// The game screen; its class selects the mode's layout.

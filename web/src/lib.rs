@@ -1,16 +1,21 @@
 //! The USAR simulator in the browser: solo mode (the participant plays one
-//! role), watch mode (an all-AI team) and graph mode (the room-graph
-//! simulator), with wgpu rendering and a DOM HUD. See `index.html` at the
-//! repository root.
+//! role), hosted play, watch mode (an all-AI team) and graph mode (the
+//! room-graph simulator), with wgpu rendering and a DOM HUD, behind one
+//! JavaScript API (`api`: `Mission.create(element, config)`), which the
+//! repository's `index.html` uses like any embedding page
+//! (`docs/embedding.md`).
 //!
 //! # Layers
 //!
 //! Each layer imports only the layers below it, so there are no import cycles:
 //!
-//! 1. `pages::{solo, watch, graph}`: one module per mode (`pages::start`
-//!    picks one from the URL). Pages never import each other, and no module
-//!    imports a page.
-//! 2. `shell`: the page shell, written once: URL parameters, the step clock,
+//! 0. `api`: the exported API, the only entry point. It checks the config,
+//!    puts the screen into the given element and starts a page.
+//! 1. `pages::{solo, play, watch, graph}`: one module per mode
+//!    (`pages::start` picks one from the checked config). Pages never import
+//!    each other, and only `api` starts one.
+//! 2. `shell`: the page shell, written once: the config and its checks, the
+//!    events and the controls the embedding page holds, the step clock,
 //!    the requestAnimationFrame loop driving a `shell::Page`, the `#perf`
 //!    recorder, the graphics set-up, the status line and error display.
 //! 3. Drawing and page helpers: `gfx` (wgpu on the canvas, context loss),
@@ -26,7 +31,7 @@
 //!
 //! The pure modules (`camera`, `scene`, `graph_scene`, `hud`, `keys`, `forecast`'s projection,
 //! `advisor`'s slots,
-//! `session`, `shell`'s clock and parameters) also build natively, so their
+//! `session`, `shell`'s clock, config and events) also build natively, so their
 //! unit tests run without a browser.
 //!
 //! # What a page may read
@@ -51,6 +56,8 @@ pub mod shell;
 pub mod spectate;
 
 #[cfg(target_arch = "wasm32")]
+pub mod api;
+#[cfg(target_arch = "wasm32")]
 pub mod dom;
 #[cfg(target_arch = "wasm32")]
 pub mod gfx;
@@ -62,13 +69,6 @@ mod pages;
 pub mod participant;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
-
-#[cfg(target_arch = "wasm32")]
-/// Entry point, called by `index.html` after the module is initialised.
-#[wasm_bindgen::prelude::wasm_bindgen]
-pub fn start() {
-    pages::start(shell::url_params());
-}
 
 #[cfg(all(test, target_arch = "wasm32"))]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);

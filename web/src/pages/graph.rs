@@ -11,7 +11,7 @@ use crate::gfx::Gfx;
 use crate::graph_scene;
 use crate::render::{View, Viewport};
 use crate::scene::Instance;
-use crate::shell::{self, Clock, Page, Params};
+use crate::shell::{self, Clock, Control, Page, Params};
 use std::cell::RefCell;
 use std::rc::Rc;
 use std::sync::Arc;
@@ -84,8 +84,8 @@ impl Graph {
 }
 
 impl Page for Graph {
-    fn advance(&mut self, t: f64) -> bool {
-        let due = self.clock.due(t, !self.env.is_done());
+    fn advance(&mut self, t: f64, run: bool) -> bool {
+        let due = self.clock.due(t, run && !self.env.is_done());
         let mut stepped = false;
         for _ in 0..due {
             if self.env.is_done() {
@@ -146,7 +146,7 @@ impl Page for Graph {
     }
 }
 
-pub fn start(p: Params) {
+pub async fn start(p: Params, control: Control) -> Result<(), String> {
     dom::show(GRAPH_PANEL, true);
     dom::add_class(GAME, GRAPH_MODE_CLASS);
     for id in [
@@ -159,7 +159,7 @@ pub fn start(p: Params) {
     ] {
         dom::show(id, false);
     }
-    shell::launch(setup(p));
+    shell::launch(control, setup(p)).await
 }
 
 async fn setup(p: Params) -> Result<Rc<RefCell<Graph>>, String> {

@@ -1,35 +1,29 @@
-//! The page's modes, one module each, and the one place that picks the mode
-//! from the URL. A page depends only on the layers below it (`crate::shell`,
-//! `crate::dom`, the drawing modules, `hud`, `keys`, `session`); no module imports
-//! a page, and pages do not import each other.
+//! The page's modes, one module each, and the one place that picks the mode.
+//! A page depends only on the layers below it (`crate::shell`, `crate::dom`,
+//! the drawing modules, `hud`, `keys`, `session`); only the API
+//! (`crate::api`) starts a page, and pages do not import each other.
 
 mod graph;
 mod play;
 mod solo;
 mod watch;
 
-use crate::dom::{self, START, START_NOTE, STATUS};
-use crate::shell::Params;
+use crate::shell::{Control, MODES, Params};
+use std::future::Future;
+use std::pin::Pin;
 
-/// Starts the mode `p.mode` names; without one (or with an unknown one) shows
-/// the start screen to choose a role and mission.
-pub fn start(p: Params) {
+/// Sets up the mode `p.mode` names and drives it with `control`; resolves
+/// once the page is set up (or failed to be). The config was checked
+/// (`shell::Config::resolve`), so the mode is one of [`MODES`].
+pub fn start(p: Params, control: Control) -> Pin<Box<dyn Future<Output = Result<(), String>>>> {
     match p.mode.as_str() {
-        "solo" => solo::start(p),
-        "play" => play::start(p),
-        "watch" => watch::start(p),
-        "graph" => graph::start(p),
+        "solo" => Box::pin(solo::start(p, control)),
+        "play" => Box::pin(play::start(p, control)),
+        "watch" => Box::pin(watch::start(p, control)),
+        "graph" => Box::pin(graph::start(p, control)),
         mode => {
-            if !mode.is_empty() {
-                dom::set_text(
-                    START_NOTE,
-                    &format!(
-                        "Mode \u{201c}{mode}\u{201d} is not available; modes: solo, play, watch, graph."
-                    ),
-                );
-            }
-            dom::show(START, true);
-            dom::set_text(STATUS, "choose a role and mission");
+            let e = format!("mode must be {}, not {mode:?}", MODES.join(", "));
+            Box::pin(async move { Err(e) })
         }
     }
 }

@@ -21,7 +21,7 @@ use crate::gfx::Gfx;
 use crate::lobby;
 use crate::participant::{self, Participant};
 use crate::remote::{Inputs, Join, Refusal, Remote, Then, Update};
-use crate::shell::{self, Page, Params, Socket, SocketEvent};
+use crate::shell::{self, Control, Page, Params, Socket, SocketEvent};
 use std::cell::RefCell;
 use std::rc::Rc;
 use usar_core::catalog::Catalog;
@@ -29,6 +29,7 @@ use usar_core::grid::GridConfig;
 use usar_core::log::StopReason;
 use usar_core::protocol::{ClientMsg, ErrorCode, MAX_CHAT_CHARS, PROTOCOL_VERSION};
 use usar_core::role::Role;
+use usar_core::trial::PlayerFrame;
 
 /// How often the page measures the round trip (ms).
 const PING_MS: f64 = 2000.0;
@@ -62,6 +63,8 @@ struct Play {
     rehello_tries: u32,
     /// The lobby as last drawn (seats, started).
     lobby_drawn: Option<(Vec<usar_core::protocol::SeatInfo>, bool, Option<Role>)>,
+    /// The embedding page's controls and the events it hears.
+    control: Control,
 }
 
 impl Play {
@@ -196,6 +199,7 @@ impl Play {
                 participant::show_messages(f, &self.join.name, false, |id| {
                     lobby::sender_name(seats, id)
                 });
+                self.control.frame(f, |id| lobby::sender_name(seats, id));
                 if let Some(msg) = self.inputs.frame(f.step) {
                     self.send(&msg);
                 }
@@ -311,7 +315,7 @@ impl Play {
 
     /// The mission's end: the end screen from the server's `Ended` (or the
     /// last frame).
-    fn end(&mut self) {
+    fn show_end(&mut self) {
         let Some(view) = self.view.as_mut() else {
             return;
         };
@@ -320,6 +324,11 @@ impl Play {
             (None, Some(f)) => (f.score, f.evacuated, None),
             (None, None) => return,
         };
+        self.control.end(
+            reason.unwrap_or(StopReason::Completed),
+            self.remote.frame.as_ref(),
+            0,
+        );
         if view.show_end(score, [ev.a, ev.b, ev.c]) {
             let reason = match reason {
                 Some(StopReason::Completed) | None => "The mission clock ran out.",
@@ -341,7 +350,7 @@ impl Play {
 }
 
 impl Page for Play {
-    fn advance(&mut self, _t: f64) -> bool {
+    fn advance(&mut self, _t: f64, _run: bool) -> bool {
         let now = dom::now();
         let mut changed = false;
         if self.stopped.is_none() && self.socket.advance(now) {
@@ -384,7 +393,7 @@ impl Page for Play {
                 let hud = v.hud(f, &self.gfx);
                 shell::status(hud.phase, hud.step, &hud.status);
                 if hud.ended() {
-                    self.end();
+                    self.show_end();
                 }
             }
             _ if self.remote.welcome.is_some() && self.remote.ended.is_none() => {
@@ -393,7 +402,7 @@ impl Page for Play {
             _ => {}
         }
         if self.remote.ended.is_some() {
-            self.end();
+            self.show_end();
         }
     }
 
@@ -401,6 +410,24 @@ impl Page for Play {
     /// answers them.
     fn background(&self) -> bool {
         true
+    }
+
+    fn frame(&self) -> Option<&PlayerFrame> {
+        self.remote.frame.as_ref()
+    }
+
+    /// Leaves the team (the server keeps the log and the mission goes on
+    /// for the others).
+    fn end(&mut self) {
+        if self.stopped.is_none() {
+            self.leave();
+        }
+        let (frame, reason) = (self.remote.frame.as_ref(), StopReason::Aborted);
+        self.control.end(reason, frame, 0);
+    }
+
+    fn unpausable(&self) -> Option<&'static str> {
+        Some("a hosted mission runs on the server's clock")
     }
 
     fn draw(&mut self) -> bool {
@@ -442,7 +469,7 @@ fn quick_chat(options: &[usar_core::protocol::QuickChatOption]) {
     }
 }
 
-pub fn start(p: Params) {
+pub async fn start(p: Params, control: Control) -> Result<(), String> {
     dom::add_class(GAME, PLAY_MODE_CLASS);
     dom::show(DOWNLOAD_LOG, false);
     dom::show(CONN, true);
@@ -454,17 +481,17 @@ pub fn start(p: Params) {
     );
     conn("connecting", "connecting\u{2026}");
     if p.team.is_empty() {
-        shell::launch(async {
+        let no_team = async {
             Err::<Rc<RefCell<Play>>, String>(
                 "no team code: open /play?team=CODE (any code; teammates use the same)".into(),
             )
-        });
-        return;
+        };
+        return shell::launch(control, no_team).await;
     }
-    shell::launch(setup(p));
+    shell::launch(control.clone(), setup(p, control)).await
 }
 
-async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
+async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Play>>, String> {
     let gfx = shell::gfx().await?;
     let join = Join {
         team: p.team.clone(),
@@ -479,7 +506,10 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
         join,
         // The team code in the URL lets a proxy route every member of a
         // team to the same server (docs/hosting.md); the server reads the hello.
-        socket: Socket::new(&format!("/ws?{}", dom::query_arg("team", &p.team))),
+        socket: Socket::at(
+            p.server.as_deref(),
+            &format!("/ws?{}", dom::query_arg("team", &p.team)),
+        ),
         inputs: Inputs::default(),
         view: None,
         view_mission: String::new(),
@@ -492,6 +522,7 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
         rehello_at: None,
         rehello_tries: 0,
         lobby_drawn: None,
+        control,
     };
     shell::status("connecting", 0, "connecting");
     play.connect();
@@ -502,12 +533,15 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Play>>, String> {
 
 /// Keys and chat box (through the shared participant code), the lobby's
 /// buttons, the quick-chat buttons and Leave.
+/// The window's key handler holds the page weakly, so a destroyed mission
+/// hears no more keys (the other handlers go with the mission's elements).
 fn install(play: &Rc<RefCell<Play>>) {
-    let keys = play.clone();
+    let keys = Rc::downgrade(play);
     let chat = play.clone();
     participant::install_keys(
         move |input| {
-            let mut g = keys.borrow_mut();
+            let Some(g) = keys.upgrade() else { return };
+            let mut g = g.borrow_mut();
             let held = match &g.remote.frame {
                 Some(f) if g.remote.playing() => f.step,
                 _ => return,

@@ -25,11 +25,12 @@ use crate::gfx::Gfx;
 use crate::keys;
 use crate::participant::{self, Participant};
 use crate::session::{self, Session};
-use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params};
+use crate::shell::{self, Clock, Control, MAX_STEPS_PER_FRAME, Page, Params};
 use std::cell::RefCell;
-use std::rc::Rc;
+use std::rc::{Rc, Weak};
 use usar_core::catalog::Catalog;
 use usar_core::grid::{AgentInput, GridConfig, HZ, N_AGENTS};
+use usar_core::log::StopReason;
 use usar_core::role::Role;
 use usar_core::trial::{PlayerFrame, Seat, Trial, TrialConfig, TrialError};
 
@@ -57,6 +58,8 @@ struct Solo {
     max_score: u32,
     /// Which advisor runs, and the loading of its learned gate.
     advisor: PageAdvisor,
+    /// The embedding page's controls and the events it hears.
+    control: Control,
 }
 
 impl Solo {
@@ -65,18 +68,38 @@ impl Solo {
     fn tick(&mut self) {
         let mut human = [None; N_AGENTS];
         human[ME] = self.queued.take();
-        match self.trial.step(&human, dom::unix_ms()) {
-            Ok(report) => self.session.extend(&report.lines),
+        let ended = match self.trial.step(&human, dom::unix_ms()) {
+            Ok(report) => {
+                self.session.extend(&report.lines);
+                report.ended
+            }
             Err(TrialError::Ended) => return,
             // The tick may have happened with its log lines lost: keep going,
             // the download carries the error.
-            Err(e) => self.session.failed(&e),
-        }
+            Err(e) => {
+                self.session.failed(&e);
+                self.trial.stopped()
+            }
+        };
         if let Err(e) = self.trial.frame_into(ME, &mut self.frame) {
             shell::fail(&e.to_string());
             return;
         }
         self.observe();
+        if ended {
+            let lines = self.session.lines();
+            self.control
+                .end(StopReason::Completed, Some(&self.frame), lines);
+        }
+    }
+
+    /// The display name of a participant id (the roster is public).
+    fn name_of(names: &[(String, String)], id: &str) -> String {
+        names
+            .iter()
+            .find(|(pid, _)| pid == id)
+            .map_or(id, |(_, n)| n.as_str())
+            .to_string()
     }
 
     /// Takes in the latest frame: memory, chat, interventions.
@@ -85,19 +108,15 @@ impl Solo {
         let me = &self.trial.players()[ME].participant_id;
         let names = &self.names;
         // The participant's own lines were shown when sent.
-        participant::show_messages(&self.frame, me, true, |id| {
-            names
-                .iter()
-                .find(|(pid, _)| pid == id)
-                .map_or(id, |(_, n)| n.as_str())
-                .to_string()
-        });
+        participant::show_messages(&self.frame, me, true, |id| Solo::name_of(names, id));
+        self.control
+            .frame(&self.frame, |id| Solo::name_of(names, id));
     }
 }
 
 impl Page for Solo {
-    fn advance(&mut self, t: f64) -> bool {
-        let due = self.clock.due(t, !self.trial.stopped());
+    fn advance(&mut self, t: f64, run: bool) -> bool {
+        let due = self.clock.due(t, run && !self.trial.stopped());
         for _ in 0..due {
             if self.trial.stopped() {
                 break;
@@ -138,16 +157,44 @@ impl Page for Solo {
         }
         drew
     }
+
+    fn frame(&self) -> Option<&PlayerFrame> {
+        Some(&self.frame)
+    }
+
+    fn log(&self) -> Option<&str> {
+        Some(self.session.text())
+    }
+
+    /// Stops the trial (logged as aborted) and shows the end screen.
+    fn end(&mut self) {
+        if self.trial.stopped() {
+            return;
+        }
+        match self.trial.stop(StopReason::Aborted, dom::unix_ms()) {
+            Ok(lines) => self.session.extend(&lines),
+            Err(e) => self.session.failed(&e),
+        }
+        let lines = self.session.lines();
+        self.control
+            .end(StopReason::Aborted, Some(&self.frame), lines);
+        let f = &self.frame;
+        shell::status("ended", f.step, "ended");
+        dom::set_attr(DOWNLOAD_LOG, "data-lines", &lines.to_string());
+        let e = &f.evacuated;
+        self.view.show_end(f.score, [e.a, e.b, e.c]);
+    }
 }
 
-pub fn start(p: Params) {
-    shell::launch(setup(p));
+pub async fn start(p: Params, control: Control) -> Result<(), String> {
+    shell::launch(control.clone(), setup(p, control)).await
 }
 
-async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
+async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String> {
     let mode = p.advisor.clone()?;
     let mut config = GridConfig {
         mission: p.mission.clone(),
+        mission_steps: p.options.mission_steps,
         ..Default::default()
     };
     // The participant plays seat 0 in its chosen role; teammates take the other two.
@@ -162,7 +209,11 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
     let roles = config.roles;
     let me_name = format!("{} (you)", p.role.name());
-    let seats = [Seat::human(me_name.clone()), Seat::Planner, Seat::Planner];
+    let seats = [
+        Seat::human(me_name.clone()),
+        p.teammates.clone(),
+        p.teammates.clone(),
+    ];
     let log = session::log_spec("web", &p.mission, p.seed, dom::unix_ms());
     let mut trial = Trial::new(TrialConfig::new(config, p.seed, seats).logged(log))
         .map_err(|e| e.to_string())?;
@@ -176,11 +227,18 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     dom::set_text(ROLE, p.role.name());
     dom::set_attr(ROLE, "data-role", p.role.name());
     dom::set_text(MISSION, &plan.mission_name);
-    dom::set_text(
-        AI_NOTE,
-        "AI teammates: faux-human agents play the other two roles",
-    );
-    dom::set_attr(AI_NOTE, "data-ai", "agents");
+    let (ai, note) = match p.teammates {
+        Seat::Random => (
+            "random",
+            "AI teammates: random actions in the other two roles",
+        ),
+        _ => (
+            "agents",
+            "AI teammates: faux-human agents play the other two roles",
+        ),
+    };
+    dom::set_text(AI_NOTE, note);
+    dom::set_attr(AI_NOTE, "data-ai", ai);
     let gfx = shell::gfx().await?;
     let mut session = Session::new();
     session.extend(&trial.take_lines());
@@ -215,6 +273,7 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
         forecast,
         max_score,
         advisor: PageAdvisor::new(mode, gate),
+        control,
     };
     game.observe();
     game.refresh();
@@ -222,24 +281,28 @@ async fn setup(p: Params) -> Result<Rc<RefCell<Solo>>, String> {
     let game = Rc::new(RefCell::new(game));
     install_keys(&game);
     install_download(
-        game.clone(),
+        Rc::downgrade(&game),
         format!("usar-session-{}-seed{}.jsonl", p.mission, p.seed),
     );
     Ok(game)
 }
 
 /// Game keys (queued for the next tick) and the chat box (to everyone:
-/// logged now, and posted on the AI teammates' message board).
+/// logged now, and posted on the AI teammates' message board). The
+/// handlers hold the page weakly: once the mission is destroyed, they do
+/// nothing.
 fn install_keys(game: &Rc<RefCell<Solo>>) {
-    let key_game = game.clone();
-    let chat_game = game.clone();
+    let key_game = Rc::downgrade(game);
+    let chat_game = Rc::downgrade(game);
     participant::install_keys(
         move |input| {
-            let mut g = key_game.borrow_mut();
+            let Some(g) = key_game.upgrade() else { return };
+            let mut g = g.borrow_mut();
             g.queued = Some(keys::merge(g.queued.unwrap_or_default(), input));
         },
         move |text| {
-            let mut g = chat_game.borrow_mut();
+            let Some(g) = chat_game.upgrade() else { return };
+            let mut g = g.borrow_mut();
             match g.trial.chat(ME, &[], text, dom::unix_ms()) {
                 Ok(()) => {
                     let g = &mut *g;
@@ -254,9 +317,10 @@ fn install_keys(game: &Rc<RefCell<Solo>>) {
 }
 
 /// The end screen's button downloads the session log.
-fn install_download(game: Rc<RefCell<Solo>>, name: String) {
+fn install_download(game: Weak<RefCell<Solo>>, name: String) {
     dom::on(DOWNLOAD_LOG, "click", move |_| {
-        let g = game.borrow();
+        let Some(g) = game.upgrade() else { return };
+        let g = g.borrow();
         if g.session.lines() == 0 {
             shell::fail("no session log was recorded");
             return;

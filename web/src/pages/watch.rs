@@ -29,7 +29,7 @@ use crate::remote::{self, Then};
 use crate::render::{View, Viewport};
 use crate::scene::{self, Instance, Memory};
 use crate::session::{self, Session};
-use crate::shell::{self, Clock, MAX_STEPS_PER_FRAME, Page, Params, Socket, SocketEvent};
+use crate::shell::{self, Clock, Control, MAX_STEPS_PER_FRAME, Page, Params, Socket, SocketEvent};
 use crate::spectate::{self, Playback};
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -342,14 +342,16 @@ impl Watch {
 }
 
 impl Page for Watch {
-    fn advance(&mut self, t: f64) -> bool {
+    fn advance(&mut self, t: f64, run: bool) -> bool {
+        // The embedding page's pause holds the clock as the page's own does.
+        let paused = self.paused || !run;
         let mut stepped = self.poll_live();
         if let Some(step) = self.seek_to.take() {
             self.seek(step);
             stepped = true;
         }
         let can = self.can_step();
-        if can && self.paused {
+        if can && paused {
             self.clock.hold();
             if self.step_once > 0 {
                 self.step_once -= 1;
@@ -360,14 +362,14 @@ impl Page for Watch {
             // Live: take what has arrived (a late joiner catches up over a
             // few frames).
             let mut n = 0;
-            while !self.paused && self.can_step() && n < MAX_STEPS_PER_FRAME {
+            while !paused && self.can_step() && n < MAX_STEPS_PER_FRAME {
                 stepped |= self.tick();
                 n += 1;
             }
             return stepped;
         }
         // A paused clock keeps its frame time so resuming starts from now.
-        let due = self.clock.due(t, can && !self.paused);
+        let due = self.clock.due(t, can && !paused);
         for _ in 0..due {
             if !self.can_step() {
                 break;
@@ -375,6 +377,12 @@ impl Page for Watch {
             stepped |= self.tick();
         }
         stepped
+    }
+
+    /// The log of the trial watched (the page's own, a live one's or the
+    /// one fetched).
+    fn log(&self) -> Option<&str> {
+        Some(self.session.text())
     }
 
     fn refresh(&mut self) {
@@ -518,7 +526,7 @@ fn notice(text: &str, code: &str) {
     dom::set_attr(NOTICE, "data-code", code);
 }
 
-pub fn start(p: Params) {
+pub async fn start(p: Params, control: Control) -> Result<(), String> {
     for id in [WATCH_CONTROLS, EVENT_PANEL] {
         dom::show(id, true);
     }
@@ -526,7 +534,7 @@ pub fn start(p: Params) {
     for id in [CHAT_INPUT, KEYS, CARRIED_BOX, ADVISOR_PANEL] {
         dom::show(id, false);
     }
-    shell::launch(setup(p));
+    shell::launch(control, setup(p)).await
 }
 
 /// The source the URL names: a log to fetch, a live session, or the page's

@@ -1,5 +1,6 @@
-//! The page shell, written once for every mode: the URL parameters, the step
-//! clock, the requestAnimationFrame loop that drives a `Page`, the `#perf`
+//! The page shell, written once for every mode: the mission's config and
+//! parameters, the events it fires and the controls the embedding page
+//! holds (`Control`), the step clock, the requestAnimationFrame loop that drives a `Page`, the `#perf`
 //! frame recorder, the graphics set-up, the status line and the error display.
 //!
 //! A page (`crate::pages`) builds its state asynchronously and hands it to
@@ -11,10 +12,15 @@
 //! `Socket` is the WebSocket to the page's own server (hosted play, the live
 //! watch view), with its reconnection [`Backoff`].
 //!
-//! [`Clock`], [`Backoff`] and [`Params`] are pure, so they are tested natively too.
+//! [`Clock`], [`Backoff`], [`Config`] and the event [`Tracker`] are pure, so
+//! they are tested natively too.
 
 mod backoff;
 mod clock;
+mod config;
+#[cfg(target_arch = "wasm32")]
+mod control;
+mod events;
 mod params;
 #[cfg(target_arch = "wasm32")]
 mod perf;
@@ -25,8 +31,12 @@ mod socket;
 
 pub use backoff::Backoff;
 pub use clock::{Clock, MAX_STEPS_PER_FRAME};
+pub use config::{Config, ConfigError, FIELDS, MODES, TEAMMATES};
+#[cfg(target_arch = "wasm32")]
+pub use control::{Control, State};
+pub use events::{EVENTS, Event, Summary, Tracker};
 pub use params::Params;
 #[cfg(target_arch = "wasm32")]
-pub use run::{Page, fail, gfx, launch, status, url_params};
+pub use run::{Page, entropy_seed, fail, gfx, launch, status};
 #[cfg(target_arch = "wasm32")]
 pub use socket::{Socket, SocketEvent};

@@ -1,13 +1,14 @@
 //! The browser half of the shell: the frame loop that drives a [`Page`], the
-//! graphics set-up, the URL query and the error display.
+//! graphics set-up and the error display.
 
-use super::Params;
+use super::control::Control;
 use super::perf::FramePerf;
 use crate::dom::{self, STATUS, VIEW};
 use crate::gfx::Gfx;
 use std::cell::RefCell;
 use std::future::Future;
-use std::rc::Rc;
+use std::rc::{Rc, Weak};
+use usar_core::trial::PlayerFrame;
 use wasm_bindgen::JsCast;
 use wasm_bindgen::prelude::*;
 use web_sys::HtmlCanvasElement;
@@ -16,8 +17,10 @@ use web_sys::HtmlCanvasElement;
 /// `advance`, then `refresh` and `hud` if it stepped, then `draw`.
 pub trait Page: 'static {
     /// Runs the simulation steps due at frame time `t` (ms, the
-    /// requestAnimationFrame timestamp); true if any ran.
-    fn advance(&mut self, t: f64) -> bool;
+    /// requestAnimationFrame timestamp); true if any ran. `run`: the
+    /// embedding page lets the clock run (started, not paused); while it
+    /// is false the page's own time stands still.
+    fn advance(&mut self, t: f64, run: bool) -> bool;
     /// Rebuilds what is drawn from the simulation's state.
     fn refresh(&mut self);
     /// Writes the simulation's state into the DOM HUD.
@@ -30,6 +33,21 @@ pub trait Page: 'static {
     fn background(&self) -> bool {
         false
     }
+    /// The participant's latest frame (the pages that have one).
+    fn frame(&self) -> Option<&PlayerFrame> {
+        None
+    }
+    /// The session log so far (the pages that record one).
+    fn log(&self) -> Option<&str> {
+        None
+    }
+    /// Ends the mission now, at the embedding page's request (a trial is
+    /// stopped and logged as aborted, a hosted seat is left).
+    fn end(&mut self) {}
+    /// Why the embedding page may not pause this page, if it may not.
+    fn unpausable(&self) -> Option<&'static str> {
+        None
+    }
 }
 
 /// How often a page that runs in the background is advanced while no
@@ -38,50 +56,80 @@ const BACKGROUND_TICK_MS: i32 = 250;
 const BACKGROUND_AFTER_MS: f64 = 1000.0;
 
 /// Shows the game screen, then runs `setup` (which builds the page and
-/// installs its event handlers) and drives the page it returns every animation
-/// frame; a set-up error is shown with [`fail`].
-pub fn launch<P: Page>(setup: impl Future<Output = Result<Rc<RefCell<P>>, String>> + 'static) {
-    dom::show(dom::START, false);
+/// installs its event handlers), hands the page to `control` and drives it
+/// every animation frame until `control` lets it go; a set-up error is
+/// shown with [`fail`] and returned.
+pub async fn launch<P: Page>(
+    control: Control,
+    setup: impl Future<Output = Result<Rc<RefCell<P>>, String>> + 'static,
+) -> Result<(), String> {
     dom::show(dom::GAME, true);
-    wasm_bindgen_futures::spawn_local(async move {
-        match setup.await {
-            Ok(page) => animate(page),
-            Err(e) => fail(&e),
+    match setup.await {
+        Ok(page) => {
+            let weak = Rc::downgrade(&page);
+            control.ready(page);
+            animate(weak, control);
+            Ok(())
         }
-    });
+        Err(e) => {
+            fail(&e);
+            control.failed();
+            Err(e)
+        }
+    }
 }
 
-/// Calls `page` on every animation frame, timing each into `#perf`; a
-/// page that runs in the background ([`Page::background`]) is also advanced
-/// by a timer while the animation frames stop.
-fn animate<P: Page>(page: Rc<RefCell<P>>) {
+/// Calls `page` on every animation frame, timing each into `#perf`, and
+/// hands the events it queued to their listeners; a page that runs in the
+/// background ([`Page::background`]) is also advanced by a timer while the
+/// animation frames stop. Both stop once the page is dropped (`destroy`).
+fn animate<P: Page>(page: Weak<RefCell<P>>, control: Control) {
     type Cb = Closure<dyn FnMut(f64)>;
     let slot: Rc<RefCell<Option<Cb>>> = Rc::new(RefCell::new(None));
     let next = slot.clone();
     let mut perf = FramePerf::default();
     let last_frame = Rc::new(std::cell::Cell::new(dom::now()));
-    if page.borrow().background() {
-        let (page, last_frame) = (page.clone(), last_frame.clone());
+    let background = page.upgrade().is_some_and(|p| p.borrow().background());
+    if background {
+        let (page, last_frame, control) = (page.clone(), last_frame.clone(), control.clone());
+        let timer = Rc::new(std::cell::Cell::new(0));
+        let id = timer.clone();
         let tick = Closure::<dyn FnMut()>::new(move || {
+            let Some(page) = page.upgrade() else {
+                dom::window().clear_interval_with_handle(id.get());
+                return;
+            };
             let now = dom::now();
             if now - last_frame.get() < BACKGROUND_AFTER_MS {
                 return;
             }
-            let mut p = page.borrow_mut();
-            if p.advance(now) {
-                p.refresh();
-                p.hud();
+            {
+                let mut p = page.borrow_mut();
+                if p.advance(now, control.running()) {
+                    p.refresh();
+                    p.hud();
+                }
             }
+            control.flush();
         });
-        let _ = dom::window().set_interval_with_callback_and_timeout_and_arguments_0(
+        if let Ok(handle) = dom::window().set_interval_with_callback_and_timeout_and_arguments_0(
             tick.as_ref().unchecked_ref(),
             BACKGROUND_TICK_MS,
-        );
+        ) {
+            timer.set(handle);
+        }
         tick.forget();
     }
     *slot.borrow_mut() = Some(Closure::new(move |t: f64| {
+        let Some(page) = page.upgrade() else {
+            // Destroyed: no more frames. The closure stays in its slot
+            // (it cannot drop itself while running).
+            return;
+        };
         last_frame.set(dom::now());
-        frame(&mut *page.borrow_mut(), &mut perf, t);
+        frame(&mut *page.borrow_mut(), &mut perf, t, control.running());
+        drop(page);
+        control.flush();
         if let Some(cb) = next.borrow().as_ref() {
             let _ = dom::window().request_animation_frame(cb.as_ref().unchecked_ref());
         }
@@ -93,9 +141,9 @@ fn animate<P: Page>(page: Rc<RefCell<P>>) {
 
 /// One animation frame: the draw part of the CPU time is scene upload and wgpu
 /// calls, the rest simulation and HUD.
-fn frame(page: &mut impl Page, perf: &mut FramePerf, t: f64) {
+fn frame(page: &mut impl Page, perf: &mut FramePerf, t: f64, run: bool) {
     let t0 = dom::now();
-    if page.advance(t) {
+    if page.advance(t, run) {
         page.refresh();
         page.hud();
     }
@@ -132,30 +180,23 @@ pub fn status(phase: &str, step: u32, text: &str) {
     dom::set_text(STATUS, text);
 }
 
-/// The page parameters of the current URL; without a `seed=`, the parent
-/// seed comes from the browser's entropy (`crypto.getRandomValues`).
-pub fn url_params() -> Params {
-    let search = dom::window().location().search().unwrap_or_default();
-    let sp = web_sys::UrlSearchParams::new_with_str(&search).ok();
-    let vals: Vec<(String, String)> = Params::KEYS
-        .iter()
-        .filter_map(|k| Some((k.to_string(), sp.as_ref()?.get(k)?)))
-        .collect();
+/// A parent seed from the browser's entropy (`crypto.getRandomValues`),
+/// for a config without one.
+pub fn entropy_seed() -> u64 {
     let mut b = [0u8; 8];
     if let Ok(c) = dom::window().crypto() {
         // Without a crypto object (never in a supported browser) the bytes
         // stay zero: seed 0, still recorded in the log.
         let _ = c.get_random_values_with_u8_array(&mut b);
     }
-    let seed = usar_core::seed::parent_from_entropy(b);
-    Params::from_pairs(vals.iter().map(|(k, v)| (k.as_str(), v.as_str())), seed)
+    usar_core::seed::parent_from_entropy(b)
 }
 
 #[cfg(all(test, target_arch = "wasm32"))]
 mod tests {
     #[wasm_bindgen_test::wasm_bindgen_test]
-    fn a_url_without_a_seed_draws_one_from_the_browser() {
-        let (a, b) = (super::url_params().seed, super::url_params().seed);
+    fn a_config_without_a_seed_draws_one_from_the_browser() {
+        let (a, b) = (super::entropy_seed(), super::entropy_seed());
         assert_ne!(a, b, "two draws gave the same seed");
         assert!(
             a < 1 << 53 && b < 1 << 53,

@@ -56,8 +56,18 @@ impl std::fmt::Debug for Socket {
 impl Socket {
     /// A socket to `path` on the page's origin (not yet open).
     pub fn new(path: &str) -> Socket {
+        Socket::at(None, path)
+    }
+
+    /// A socket to `path` on `server` (`https://host:port`, or `ws://…`;
+    /// the page's origin without one).
+    pub fn at(server: Option<&str>, path: &str) -> Socket {
+        let url = match server {
+            Some(s) => server_ws_url(s, path),
+            None => dom::ws_url(path),
+        };
         Socket {
-            url: dom::ws_url(path),
+            url,
             ws: None,
             generation: 0,
             inbox: Rc::default(),
@@ -183,4 +193,16 @@ impl Socket {
             _ => false,
         }
     }
+}
+
+/// The WebSocket URL of `path` on the server at `base` (`http:` becomes
+/// `ws:`, `https:` `wss:`; a trailing `/` of `base` is dropped).
+fn server_ws_url(base: &str, path: &str) -> String {
+    let base = base.trim_end_matches('/');
+    let base = match base.split_once("://") {
+        Some(("https", rest)) => format!("wss://{rest}"),
+        Some(("http", rest)) => format!("ws://{rest}"),
+        _ => base.to_string(),
+    };
+    format!("{base}{path}")
 }
