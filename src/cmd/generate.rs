@@ -46,8 +46,9 @@ pub struct GenerateArgs {
     /// Directory for the session logs (`episode-00000.jsonl`, …).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Parent seed of episode 0; episode k uses seed + k.
-    #[arg(long, default_value_t = 0)]
+    /// Parent seed of episode 0; episode k uses seed + k (`entropy`: drawn
+    /// from the system and printed).
+    #[arg(long, default_value = "entropy", value_parser = super::seed_arg)]
     pub seed: u64,
     /// Worker threads.
     #[arg(long, default_value_t = 1)]
