@@ -311,9 +311,7 @@ impl GridSim {
                 }
                 shifts.push((dr, dc));
             }
-            self.building
-                .shift_zones(&shifts)
-                .map_err(&invalid)?;
+            self.building.shift_zones(&shifts).map_err(&invalid)?;
         }
         let building = &self.building;
         self.zone_type = (0..n as CellIdx)
