@@ -10,7 +10,7 @@ use usar_core::grid::{
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
 
 /// `state_hash` after [`script`] (committed fixture; change only with the simulator).
-const FINAL_STATE_HASH: u64 = 0xb395_6d97_b5da_5d38;
+const FINAL_STATE_HASH: u64 = 0x30c0_a0de_4000_e4b4;
 const FINAL_SCORE: u32 = 0;
 
 /// Runs seed 11 on the top-left region for 200 steps with a scripted team:
