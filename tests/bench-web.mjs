@@ -159,12 +159,18 @@ async function forecastLoad(browser, base, forecasts) {
   // One sample per forecast: #perf's figure is set just before #forecast's window.
   await page.addInitScript(() => {
     window.__forecastMs = [];
+    const watch = (f) => new MutationObserver((records) => {
+      for (const _ of records) window.__forecastMs.push(Number(document.querySelector('#perf').dataset.forecastMs));
+    }).observe(f, { attributes: true, attributeFilter: ['data-window'] });
+    // The API puts the mission's screen (and #forecast) in after the page loaded.
     document.addEventListener('DOMContentLoaded', () => {
-      const f = document.querySelector('#forecast');
-      if (!f) return;
-      new MutationObserver((records) => {
-        for (const _ of records) window.__forecastMs.push(Number(document.querySelector('#perf').dataset.forecastMs));
-      }).observe(f, { attributes: true, attributeFilter: ['data-window'] });
+      const found = new MutationObserver(() => {
+        const f = document.querySelector('#forecast');
+        if (!f) return;
+        found.disconnect();
+        watch(f);
+      });
+      found.observe(document.body, { childList: true, subtree: true });
     });
   });
   const url = base + FORECAST_PAGE;

@@ -21,6 +21,7 @@ use crate::shell::{self, Config, ConfigError, Control, State};
 use serde::Serialize;
 use std::cell::RefCell;
 use usar_core::log::StopReason;
+use wasm_bindgen::JsCast;
 use wasm_bindgen::prelude::*;
 
 /// The API's version (semantic versioning: a new major version breaks
@@ -64,9 +65,29 @@ fn read_config(config: JsValue) -> Result<Config, ConfigError> {
     if config.is_undefined() || config.is_null() {
         return Ok(Config::default());
     }
+    if !config.is_object() || js_sys::Array::is_array(&config) {
+        let got = config.js_typeof().as_string().unwrap_or_default();
+        return Err(ConfigError::from_serde("", &format!("got a {got}")));
+    }
+    // serde_wasm_bindgen reads an object by the struct's field names, so it
+    // never sees a misspelt key: look for one first.
+    let obj: &js_sys::Object = config.unchecked_ref();
+    for key in js_sys::Object::keys(obj).iter() {
+        let key = key.as_string().unwrap_or_default();
+        if !shell::FIELDS.contains(&key.as_str()) {
+            return Err(ConfigError::from_serde(
+                "",
+                &format!("unknown field `{key}`"),
+            ));
+        }
+    }
     let de = serde_wasm_bindgen::Deserializer::from(config);
-    serde_path_to_error::deserialize(de)
-        .map_err(|e| ConfigError::from_serde(&e.path().to_string(), &e.inner().to_string()))
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        // serde_wasm_bindgen's errors are JS Errors, which print as "Error: …".
+        let inner = e.inner().to_string();
+        let inner = inner.strip_prefix("Error: ").unwrap_or(&inner);
+        ConfigError::from_serde(&e.path().to_string(), inner)
+    })
 }
 
 /// Checks `config` and returns it with the defaults filled in (a seed drawn
@@ -254,7 +275,6 @@ fn mount(element: &web_sys::Element) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wasm_bindgen::JsCast;
     use wasm_bindgen_test::wasm_bindgen_test;
 
     fn js(json: &str) -> JsValue {
@@ -320,6 +340,7 @@ mod tests {
             (r#"{"colour":1}"#, "colour", "colour is not a config field"),
             (r#"{"mode":"play"}"#, "team", "team must be a team code"),
             (r#""solo""#, "config", "the config must be an object"),
+            (r#"[1]"#, "config", "the config must be an object"),
         ];
         for (json, field, start) in cases {
             let e = resolve_config(js(json)).unwrap_err();
