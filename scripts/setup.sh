@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what building and testing need, skipping whatever is already there:
 #   scripts/setup.sh            wasm target, wasm-bindgen-cli (pinned), wasm-pack
-#   scripts/setup.sh --browser  also Debian's chromium + chromidriver and the e2e npm packages
+#   scripts/setup.sh --browser  also what the tests need: Debian's chromium + chromedriver,
+#                               the e2e and embedding examples' npm packages, the Python venv
 # Used by scripts/play.sh and .ci/run; safe to run again (fast when all is present).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -94,12 +95,13 @@ if $browser; then
   fi
 fi
 
-# The Python package's venv (python/): maturin and the test requirements,
+# The Python package's venv (python/), for the tests only (--browser is the
+# test set-up; playing needs none of it): maturin and the test requirements,
 # pinned in python/requirements-test.txt. Skipped when the venv already has
 # exactly those versions.
 PY_VENV="${USAR_PY_VENV:-$HOME/.cache/usar/venv-py}"
 PY_REQS=python/requirements-test.txt
-if [ -f "$PY_REQS" ] && command -v python3 >/dev/null; then
+if $browser && [ -f "$PY_REQS" ] && command -v python3 >/dev/null; then
   s=$SECONDS
   if [ ! -x "$PY_VENV/bin/python" ]; then
     log "creating the Python venv $PY_VENV"
