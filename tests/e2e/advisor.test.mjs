@@ -24,7 +24,7 @@ const FIRST_TO_ME = 1334;
 
 /** The advisor the page runs (`#advisor-panel[data-mode]`, set once the trial is made). */
 async function advisorMode(page) {
-  await page.waitForFunction(() => document.querySelector('#advisor-panel').dataset.mode, null, { timeout: 30000 });
+  await page.waitForFunction(() => document.querySelector('#advisor-panel')?.dataset.mode, null, { timeout: 30000 });
   return attr(page, '#advisor-panel', 'data-mode');
 }
 
@@ -123,7 +123,7 @@ test('solo &advisor=off: no advisor, no interventions', async () => {
   const errors = [];
   const page = await openPage(ADVISED + '&advisor=off', errors);
   assert.equal(await advisorMode(page), 'off');
-  await page.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s,
+  await page.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s,
     FIRST_TO_ME + 400, { timeout: 300000 });
   assert.ok((await step(page)) > FIRST_TO_ME);
   assert.deepEqual(await shownInterventions(page), []);
@@ -134,7 +134,7 @@ test('solo &advisor=off: no advisor, no interventions', async () => {
 test('a bad &advisor= value is an error on the page, and nothing starts', async () => {
   const errors = [];
   const page = await openPage('index.html?mode=solo&mission=saturn-b&seed=2&advisor=maybe', errors);
-  await page.waitForFunction(() => document.querySelector('#status').dataset.error, null, { timeout: 30000 });
+  await page.waitForFunction(() => document.querySelector('#status')?.dataset.error, null, { timeout: 30000 });
   const error = await attr(page, '#status', 'data-error');
   assert.match(error, /advisor must be on, off or rules, not "maybe"/);
   assert.match(await page.locator('#status').textContent(), /^error: advisor must be/);

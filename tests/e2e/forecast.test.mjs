@@ -9,10 +9,10 @@ import { artifacts, attr, openPage } from './harness.mjs';
 
 /** Waits for the HUD's projection, and returns what it shows. */
 async function projection(page) {
-  await page.waitForFunction(() => document.querySelector('#forecast').dataset.state === 'ready' ||
-    document.querySelector('#forecast').dataset.state === 'failed', null, { timeout: 60000 });
+  await page.waitForFunction(() => document.querySelector('#forecast')?.dataset.state === 'ready' ||
+    document.querySelector('#forecast')?.dataset.state === 'failed', null, { timeout: 60000 });
   assert.equal(await attr(page, '#forecast', 'data-state'), 'ready', await attr(page, '#forecast', 'data-error'));
-  await page.waitForFunction(() => Number(document.querySelector('#forecast').dataset.window) >= 2, null, { timeout: 60000 });
+  await page.waitForFunction(() => Number(document.querySelector('#forecast')?.dataset.window) >= 2, null, { timeout: 60000 });
   const p = await page.evaluate(() => {
     const f = document.querySelector('#forecast');
     return {
@@ -45,7 +45,7 @@ test('solo: a projected final score with its band, loaded after the first frame'
   assert.ok(timing.wasm !== undefined, 'the forecast module was loaded');
   assert.ok(timing.wasm >= timing.firstFrame - 1, 'the forecaster was fetched before the first frame');
   // It keeps forecasting as windows pass.
-  await page.waitForFunction((w) => Number(document.querySelector('#forecast').dataset.window) > w + 2, p.window, { timeout: 60000 });
+  await page.waitForFunction((w) => Number(document.querySelector('#forecast')?.dataset.window) > w + 2, p.window, { timeout: 60000 });
   await page.screenshot({ path: join(artifacts, 'forecast-solo.png') });
   assert.deepEqual(errors, []);
   await page.close();
@@ -56,8 +56,8 @@ test('solo with &forecast=off: no projection and no model is fetched', async () 
   // Without the learned advisor gate (`&advisor=on`, the default), which the same module runs.
   const page = await openPage('index.html?mode=solo&mission=saturn-a&seed=3&speed=40&forecast=off&advisor=rules');
   page.on('request', (r) => requested.push(r.url()));
-  await page.waitForFunction(() => document.querySelector('#status').dataset.phase === 'mission', null, { timeout: 30000 });
-  await page.waitForFunction(() => Number(document.querySelector('#status').dataset.step) > 480 + 200, null, { timeout: 30000 });
+  await page.waitForFunction(() => document.querySelector('#status')?.dataset.phase === 'mission', null, { timeout: 30000 });
+  await page.waitForFunction(() => Number(document.querySelector('#status')?.dataset.step) > 480 + 200, null, { timeout: 30000 });
   assert.equal(await attr(page, '#forecast', 'data-state'), 'off');
   assert.equal(await page.locator('#forecast').isHidden(), true);
   const all = requested.concat(await page.evaluate(() => performance.getEntriesByType('resource').map((e) => e.name)));

@@ -116,7 +116,7 @@ export async function openPage(path, errors = []) {
 }
 
 export const phaseIs = (page, phase, timeout = 30000) =>
-  page.waitForFunction((p) => document.querySelector('#status').dataset.phase === p, phase, { timeout });
+  page.waitForFunction((p) => document.querySelector('#status')?.dataset.phase === p, phase, { timeout });
 
 /** RGB of the page pixel at CSS (x, y), from a 1×1 screenshot (a minimal PNG decoder). */
 export async function pixelAt(page, x, y) {

@@ -54,7 +54,7 @@ async function placeMarker(page) {
   for (let i = 0; i < 6; i++) {
     await page.keyboard.press('1');
     try {
-      await page.waitForFunction((m) => Number(document.querySelector('#markers').dataset.mine) > m, mine0, { timeout: 1500 });
+      await page.waitForFunction((m) => Number(document.querySelector('#markers')?.dataset.mine) > m, mine0, { timeout: 1500 });
       return Number(await attr(page, '#markers', 'data-count'));
     } catch {
       await page.keyboard.press('d');
@@ -88,7 +88,7 @@ test('hosted play: three people in a lobby, markers and chat, a reload resumes, 
   await seat(ada, 'medic').waitFor();
   await ada.waitForFunction(() => document.querySelectorAll('#lobby-seats li[data-state=connected]').length === 2, null, { timeout: 10000 });
   await bo.locator('button[data-take=transporter]').click();
-  await bo.waitForFunction(() => document.querySelector('#role').textContent === 'transporter', null, { timeout: 10000 });
+  await bo.waitForFunction(() => document.querySelector('#role')?.textContent === 'transporter', null, { timeout: 10000 });
   await seat(ada, 'transporter').and(ada.locator('[data-state=connected]')).waitFor({ timeout: 10000 });
   assert.match(await ada.locator('#lobby-note').textContent(), /2 of 3 players here/);
   await ada.screenshot({ path: join(artifacts, 'hosted-lobby.png') });
@@ -106,7 +106,7 @@ test('hosted play: three people in a lobby, markers and chat, a reload resumes, 
   // Ada places a marker: Bo and Cy see it on their shared map.
   const count = await placeMarker(ada);
   for (const p of [bo, cy]) {
-    await p.waitForFunction((n) => Number(document.querySelector('#markers').dataset.count) >= n, count, { timeout: 10000 });
+    await p.waitForFunction((n) => Number(document.querySelector('#markers')?.dataset.count) >= n, count, { timeout: 10000 });
   }
   mark('Ada chats');
   // Ada chats: the others read it.
@@ -126,7 +126,7 @@ test('hosted play: three people in a lobby, markers and chat, a reload resumes, 
   }
   mark('The lag indicator');
   // The lag indicator measures the round trip.
-  await bo.waitForFunction(() => document.querySelector('#lag').dataset.rttMs !== undefined, null, { timeout: 10000 });
+  await bo.waitForFunction(() => document.querySelector('#lag')?.dataset.rttMs !== undefined, null, { timeout: 10000 });
   console.log('lag:', await bo.locator('#lag').textContent());
   await cy.screenshot({ path: join(artifacts, 'hosted-mission.png') });
 
@@ -136,8 +136,8 @@ test('hosted play: three people in a lobby, markers and chat, a reload resumes, 
   const stepBefore = await step(cy);
   await cy.reload();
   try {
-    await cy.waitForFunction(() => document.querySelector('#conn').dataset.state === 'open', null, { timeout: 30000 });
-    await cy.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s, stepBefore, { timeout: 30000 });
+    await cy.waitForFunction(() => document.querySelector('#conn')?.dataset.state === 'open', null, { timeout: 30000 });
+    await cy.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s, stepBefore, { timeout: 30000 });
   } catch (e) {
     console.log('after the reload:', await cy.locator('#conn').textContent(), '|', await cy.locator('#notice').textContent(),
       '|', await cy.locator('#status').textContent());
@@ -149,7 +149,7 @@ test('hosted play: three people in a lobby, markers and chat, a reload resumes, 
   assert.ok(recalled > 0, 'the resumed page got no memory back');
   console.log(`reload resumed seat ${seatBefore} at step ${await step(cy)}, ${recalled} cells remembered`);
   const s1 = await step(cy);
-  await cy.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s + 8, s1, { timeout: 20000 });
+  await cy.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s + 8, s1, { timeout: 20000 });
 
   mark('A fourth person');
   // A fourth person is told the team is full.
@@ -213,9 +213,9 @@ test('hosted play: chat is shown as text, never as markup; a second tab on a sea
   assert.equal(await attr(a2, '#conn', 'data-state'), 'closed');
   assert.equal(await attr(a, '#conn', 'data-state'), 'open', 'the first tab lost its seat');
   const s0 = await step(a);
-  await a.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s, s0, { timeout: 10000 });
+  await a.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s, s0, { timeout: 10000 });
   await a.locator('#leave').click();
-  await a.waitForFunction(() => document.querySelector('#conn').dataset.state === 'closed', null, { timeout: 10000 });
+  await a.waitForFunction(() => document.querySelector('#conn')?.dataset.state === 'closed', null, { timeout: 10000 });
   assert.deepEqual(errors, []);
 });
 
@@ -260,10 +260,10 @@ test('spectator: mode=watch&session=ID follows a live session to its end', async
   await phaseIs(p, 'mission', 30000);
   const live = await sessionOf(team);
   const w = await openPage(`index.html?mode=watch&session=${live.session}`, errors);
-  await w.waitForFunction(() => Number(document.querySelector('#status').dataset.step) > 0, null, { timeout: 30000 });
+  await w.waitForFunction(() => Number(document.querySelector('#status')?.dataset.step) > 0, null, { timeout: 30000 });
   assert.equal(await attr(w, '#watch-source', 'data-source'), 'live');
   const s0 = await step(w);
-  await w.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s + 20, s0, { timeout: 30000 });
+  await w.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s + 20, s0, { timeout: 30000 });
   // The spectator is at most a little behind the player.
   const behind = (await step(p)) - (await step(w));
   console.log(`spectator at step ${await step(w)}, ${behind} behind the player`);

@@ -15,7 +15,7 @@ test('watch mode: step advances, pause stops it, single step advances exactly on
   await phaseIs(page, 'mission', 60000);
   assert.equal(await page.locator('#backend').textContent(), 'webgl2');
   const s0 = await step(page);
-  await page.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s + 10, s0, { timeout: 20000 });
+  await page.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s + 10, s0, { timeout: 20000 });
   await page.locator('#event-ticker li').first().waitFor({ timeout: 30000 });
   // Follow the first agent in first person, then pause.
   await page.locator('#follow').selectOption('0');
@@ -27,13 +27,13 @@ test('watch mode: step advances, pause stops it, single step advances exactly on
   await page.waitForTimeout(800);
   assert.equal(await step(page), s1, 'pause did not stop the clock');
   await page.locator('#step-once').click();
-  await page.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) === s + 1, s1, { timeout: 5000 });
+  await page.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) === s + 1, s1, { timeout: 5000 });
   await page.waitForTimeout(500);
   assert.equal(await step(page), s1 + 1, 'single step advanced more than one');
   await page.keyboard.press('.');
-  await page.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) === s + 2, s1, { timeout: 5000 });
+  await page.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) === s + 2, s1, { timeout: 5000 });
   await page.keyboard.press('p');
-  await page.waitForFunction((s) => Number(document.querySelector('#status').dataset.step) > s + 5, s1, { timeout: 10000 });
+  await page.waitForFunction((s) => Number(document.querySelector('#status')?.dataset.step) > s + 5, s1, { timeout: 10000 });
   // Hide the first-person view: the map takes the whole canvas.
   await page.locator('#follow').selectOption('none');
   await page.locator('#speed').selectOption('1');
@@ -49,7 +49,7 @@ test('graph mode: the heuristic team moves on the room graph', async () => {
   const errors = [];
   const page = await openPage('index.html?mode=graph&region=right&seed=1&speed=6', errors);
   await phaseIs(page, 'mission', 60000);
-  await page.waitForFunction(() => Number(document.querySelector('#status').dataset.step) >= 12, null, { timeout: 30000 });
+  await page.waitForFunction(() => Number(document.querySelector('#status')?.dataset.step) >= 12, null, { timeout: 30000 });
   const actions = await page.locator('#graph-actions li').allTextContents();
   assert.ok(actions.length > 0, 'no actions listed');
   assert.ok(actions.some((a) => a.includes('→')), `no move listed: ${actions}`);

@@ -54,7 +54,7 @@ test('replay view: usar replay --serve plays a log to the replayed score, and se
   // Seek back to step 100 (a fresh replayer from the start), paused.
   await page.locator('#pause').click();
   await page.locator('#seek').fill('100');
-  await page.waitForFunction(() => document.querySelector('#status').dataset.step === '100', null, { timeout: 20000 });
+  await page.waitForFunction(() => document.querySelector('#status')?.dataset.step === '100', null, { timeout: 20000 });
   assert.equal(await page.locator('#end').isHidden(), true, 'the end screen stays after seeking back');
   assert.equal(await page.locator('#event-ticker li').count(), 0, 'the ticker of the future is cleared');
   await page.locator('#follow').selectOption('1');

@@ -19,8 +19,8 @@ test('solo mode: planning, mission, keys move the player, chat', async () => {
   const errors = [];
   const t0 = Date.now();
   const page = await openPage('index.html?mode=solo&mission=saturn-a&role=medic&seed=1&speed=40', errors);
-  await page.waitForFunction(() => document.querySelector('#status').dataset.phase === 'planning', null, { timeout: 30000 });
-  await page.waitForFunction(() => document.querySelector('#perf').dataset.firstFrameMs, null, { timeout: 30000 });
+  await page.waitForFunction(() => document.querySelector('#status')?.dataset.phase === 'planning', null, { timeout: 30000 });
+  await page.waitForFunction(() => document.querySelector('#perf')?.dataset.firstFrameMs, null, { timeout: 30000 });
   const firstFrame = Number(await attr(page, '#perf', 'data-first-frame-ms'));
   console.log(`first frame at ${firstFrame} ms after navigation start (wall ${Date.now() - t0} ms)`);
   assert.equal(await page.locator('#backend').textContent(), 'webgl2');
@@ -28,7 +28,7 @@ test('solo mode: planning, mission, keys move the player, chat', async () => {
   assert.equal(await attr(page, '#ai-note', 'data-ai'), 'agents', 'AI teammates should be playing');
 
   // Planning (480 steps) passes at 40x in about 3 s.
-  await page.waitForFunction(() => document.querySelector('#status').dataset.phase === 'mission', null, { timeout: 30000 });
+  await page.waitForFunction(() => document.querySelector('#status')?.dataset.phase === 'mission', null, { timeout: 30000 });
   await page.screenshot({ path: join(artifacts, 'solo-start.png') });
 
   // Chat: typed keys go to the chat, not to the player.
@@ -135,7 +135,7 @@ test('blackout: the HUD shows the markers of the player\'s frame, not the simula
   console.log('HUD markers during the blackout', JSON.stringify(dark));
   assert.deepEqual(dark, { count: '0', mine: '0', blackout: 'true', text: 'hidden (blackout)' });
   // When the lights come back, so does the marker map.
-  await page.waitForFunction(() => document.querySelector('#status').dataset.blackout === 'false', null, { timeout: 60000 });
+  await page.waitForFunction(() => document.querySelector('#status')?.dataset.blackout === 'false', null, { timeout: 60000 });
   await page.waitForTimeout(100);
   assert.notEqual(await page.locator('#markers').textContent(), 'hidden (blackout)');
   assert.equal(await attr(page, '#markers', 'data-blackout'), 'false');
@@ -145,7 +145,7 @@ test('blackout: the HUD shows the markers of the player\'s frame, not the simula
 
 test('frame time at 1x (measured, reported)', async () => {
   const page = await openPage('index.html?mode=solo&mission=saturn-a&role=engineer&seed=2');
-  await page.waitForFunction(() => Number(document.querySelector('#perf').dataset.frames) >= 120, null, { timeout: 60000 });
+  await page.waitForFunction(() => Number(document.querySelector('#perf')?.dataset.frames) >= 120, null, { timeout: 60000 });
   const perf = await page.locator('#perf').evaluate((e) => ({ ...e.dataset }));
   console.log('perf at 1x', JSON.stringify(perf));
   assert.ok(Number(perf.frameMsAvg) > 0);
@@ -156,7 +156,7 @@ test('lost WebGL context: the renderer is recreated and the mission goes on', as
   const errors = [];
   const page = await openPage('index.html?mode=solo&mission=saturn-a&role=transporter&seed=3&speed=20', errors);
   await phaseIs(page, 'planning');
-  await page.waitForFunction(() => Number(document.querySelector('#perf').dataset.drawn) >= 20, null, { timeout: 30000 });
+  await page.waitForFunction(() => Number(document.querySelector('#perf')?.dataset.drawn) >= 20, null, { timeout: 30000 });
   const lost = await page.evaluate(() => {
     const gl = document.querySelector('#view').getContext('webgl2');
     const ext = gl && gl.getExtension('WEBGL_lose_context');
@@ -165,7 +165,7 @@ test('lost WebGL context: the renderer is recreated and the mission goes on', as
     return true;
   });
   assert.ok(lost, 'WEBGL_lose_context is available');
-  await page.waitForFunction(() => Number(document.querySelector('#perf').dataset.contextRestores) >= 1, null, { timeout: 30000 });
+  await page.waitForFunction(() => Number(document.querySelector('#perf')?.dataset.contextRestores) >= 1, null, { timeout: 30000 });
   const s0 = await step(page);
   const d0 = Number(await attr(page, '#perf', 'data-drawn'));
   await page.waitForFunction(([s, d]) => {
