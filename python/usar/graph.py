@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from . import _usar
-from .config import EpisodeSeeds, agent_names, merge
+from .config import merge
+from .core_env import CoreEnv
 
 
-class GraphEnv(ParallelEnv):
+class GraphEnv(CoreEnv):
     """The team on the room graph of a region (the thesis's macromanagement environment).
 
     Agents are named by role (default team: ``engineer``, ``medic``,
@@ -55,20 +54,11 @@ class GraphEnv(ParallelEnv):
         render_scale: int = 6,
         **kwargs: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         if invalid_action not in ("still", "raise"):
             raise ValueError("invalid_action must be 'still' or 'raise'")
         cfg = merge({"mission": mission, "region": region}, config, kwargs)
-        self._core = _usar.GraphCore(cfg, 0)
-        self.config: dict[str, Any] = self._core.config()
+        self._bind(lambda c: _usar.GraphCore(c, 0), cfg, render_mode, render_scale)
         self.invalid_action = invalid_action
-        self.render_mode = render_mode
-        self.render_scale = render_scale
-        self.possible_agents: list[str] = agent_names(self._core.roles())
-        self.agents: list[str] = []
-        self._seeds = EpisodeSeeds()
-        self.episode_seed: int | None = None
         self.n_nodes = self._core.n_nodes()
         self.n_actions = self._core.n_actions()
         self.still = self.n_nodes + _usar.GRAPH_ACT_STILL
@@ -125,23 +115,7 @@ class GraphEnv(ParallelEnv):
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
-    def state(self) -> np.ndarray:
-        return self._core.state()
-
-    def render(self):
-        if self.render_mode is None:
-            warnings.warn("GraphEnv.render() needs render_mode='rgb_array'")
-            return None
-        return self._core.render(self.render_scale)
-
-    def close(self) -> None:
-        pass
-
     # Access to the simulator beyond PettingZoo, for evaluation and tests.
-
-    def state_hash(self) -> int:
-        """``GraphEnv::state_hash`` of the current state."""
-        return self._core.state_hash()
 
     def stats(self) -> dict:
         """The episode's counters (``EpisodeStats``: m1, rewards, evacuations, ...)."""

@@ -3,21 +3,20 @@
 from __future__ import annotations
 
 import functools
-import warnings
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from . import _usar
-from .config import EpisodeSeeds, agent_names, merge
+from .config import merge
+from .core_env import CoreEnv
 
 ACTION_NAMES: list[str] = _usar.GridCore.action_names()
 """Grid action names by index (``usar_core::grid::Action::ALL``)."""
 
 
-class GridEnv(ParallelEnv):
+class GridEnv(CoreEnv):
     """The three-agent grid mission on 1 m cells at 4 Hz.
 
     Agents are named by role (``medic``, ``engineer``, ``transporter``). Each
@@ -53,17 +52,8 @@ class GridEnv(ParallelEnv):
         render_scale: int = 8,
         **kwargs: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         cfg = merge({"mission": mission, "region": region}, config, kwargs)
-        self._core = _usar.GridCore(cfg, 0)
-        self.config: dict[str, Any] = self._core.config()
-        self.render_mode = render_mode
-        self.render_scale = render_scale
-        self.possible_agents: list[str] = agent_names(self._core.roles())
-        self.agents: list[str] = []
-        self._seeds = EpisodeSeeds()
-        self.episode_seed: int | None = None
+        self._bind(lambda c: _usar.GridCore(c, 0), cfg, render_mode, render_scale)
         rows, cols = self._core.shape()
         self.shape = (rows, cols)
         high = np.broadcast_to(_usar.GridCore.channel_max(), (rows, cols, _usar.GRID_CHANNELS)).copy()
@@ -119,23 +109,7 @@ class GridEnv(ParallelEnv):
             self.agents = []
         return observations, rew, terminations, truncations, infos
 
-    def state(self) -> np.ndarray:
-        return self._core.state()
-
-    def render(self):
-        if self.render_mode is None:
-            warnings.warn("GridEnv.render() needs render_mode='rgb_array'")
-            return None
-        return self._core.render(self.render_scale)
-
-    def close(self) -> None:
-        pass
-
     # Access to the simulator beyond PettingZoo, for evaluation and tests.
-
-    def state_hash(self) -> int:
-        """``GridSim::state_hash`` of the current state."""
-        return self._core.state_hash()
 
     @property
     def score(self) -> int:
