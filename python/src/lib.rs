@@ -32,12 +32,21 @@ fn child_seed(parent: u64, k: u64) -> u64 {
     usar_core::seed::child_seed(parent, k)
 }
 
+/// A parent seed from eight bytes of the operating system's entropy
+/// (`usar_core::seed::parent_from_entropy`: below 2^53, as every producer
+/// of the project draws them).
+#[pyfunction]
+fn parent_from_entropy(bytes: [u8; 8]) -> u64 {
+    usar_core::seed::parent_from_entropy(bytes)
+}
+
 #[pymodule]
 fn _usar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("ConfigError", py.get_type::<ConfigError>())?;
     m.add("LogError", py.get_type::<LogError>())?;
     m.add_function(wrap_pyfunction!(child_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(parent_from_entropy, m)?)?;
     config::register(m)?;
     grid::register(m)?;
     graph::register(m)?;

@@ -81,6 +81,8 @@ def test_unseeded_resets_are_reproducible_from_the_reported_seed():
     env = usar.GridEnv(randomization="all", **SMALL)
     _, infos = env.reset()
     seed = infos["medic"]["seed"]
+    # Drawn as every producer draws seeds: below 2^53, so JSON readers keep it exact.
+    assert 0 <= seed < 1 << 53
     h0 = env.state_hash()
     _, infos2 = env.reset()
     assert infos2["medic"]["seed"] == usar.child_seed(seed, 1)

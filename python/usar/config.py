@@ -68,7 +68,7 @@ class EpisodeSeeds:
             self.base, self.k = int(seed) % (1 << 64), 0
             return self.base
         if self.base is None:
-            self.base, self.k = secrets.randbits(64), 0
+            self.base, self.k = _usar.parent_from_entropy(secrets.token_bytes(8)), 0
             return self.base
         self.k += 1
         return _usar.child_seed(self.base, self.k)
