@@ -554,6 +554,20 @@ impl Building {
         (idx as usize / self.width, idx as usize % self.width)
     }
 
+    /// The 4-neighbours of a cell inside the grid, in the order north, east,
+    /// south, west. The iterator does not borrow the building.
+    pub fn neighbours4(&self, c: CellIdx) -> impl Iterator<Item = CellIdx> + use<> {
+        let (r, col) = self.row_col(c);
+        let (w, h) = (self.width, self.height);
+        let cands = [
+            (r > 0).then(|| c - w as CellIdx),
+            (col + 1 < w).then(|| c + 1),
+            (r + 1 < h).then(|| c + w as CellIdx),
+            (col > 0).then(|| c - 1),
+        ];
+        cands.into_iter().flatten()
+    }
+
     /// Minecraft x/z of a cell.
     #[inline]
     pub fn xz(&self, idx: CellIdx) -> (i32, i32) {

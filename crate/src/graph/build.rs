@@ -194,19 +194,6 @@ struct Partition {
 
 const MIN_SEGMENT_CELLS: usize = 4;
 
-fn neighbours4(b: &Building, c: CellIdx) -> impl Iterator<Item = CellIdx> + '_ {
-    let (r, col) = b.row_col(c);
-    let (w, h) = (b.width, b.height);
-    [
-        (r > 0).then(|| b.idx(r - 1, col)),
-        (col + 1 < w).then(|| b.idx(r, col + 1)),
-        (r + 1 < h).then(|| b.idx(r + 1, col)),
-        (col > 0).then(|| b.idx(r, col - 1)),
-    ]
-    .into_iter()
-    .flatten()
-}
-
 /// The index of the largest count, ties to the smallest key.
 fn majority(counts: &BTreeMap<NodeIdx, u32>) -> Option<NodeIdx> {
     let mut best: Option<(NodeIdx, u32)> = None;
@@ -266,7 +253,7 @@ impl Partition {
         for ai in hosted {
             let mut counts = BTreeMap::new();
             for &c in &p.area_cells[ai] {
-                for n in neighbours4(b, c) {
+                for n in b.neighbours4(c) {
                     let nn = p.node_of_cell[n as usize];
                     if nn != NO_NODE && b.area_of(n) as usize != ai {
                         *counts.entry(nn).or_insert(0u32) += 1;
@@ -499,7 +486,7 @@ fn segments(b: &Building, cells: &[CellIdx], max_len: usize) -> Vec<Vec<CellIdx>
         let mut piece = Vec::new();
         while let Some(c) = stack.pop() {
             piece.push(c);
-            for n in neighbours4(b, c) {
+            for n in b.neighbours4(c) {
                 if let Some(&j) = in_area.get(&n)
                     && label[j] == usize::MAX
                     && chunk(n) == ch
@@ -520,7 +507,7 @@ fn segments(b: &Building, cells: &[CellIdx], max_len: usize) -> Vec<Vec<CellIdx>
         }
         let mut touch = BTreeSet::new();
         for &c in &pieces[p].1 {
-            for n in neighbours4(b, c) {
+            for n in b.neighbours4(c) {
                 if let Some(&j) = in_area.get(&n)
                     && label[j] != p
                 {
@@ -1066,7 +1053,7 @@ fn rubble_units(
             free_comp[s as usize] = k;
             let mut stack = vec![s];
             while let Some(c) = stack.pop() {
-                for o in neighbours4(b, c) {
+                for o in b.neighbours4(c) {
                     if is_free(o) && free_comp[o as usize] == u32::MAX {
                         free_comp[o as usize] = k;
                         stack.push(o);
@@ -1090,7 +1077,7 @@ fn rubble_units(
         while i < pile.len() {
             let c = pile[i];
             i += 1;
-            for o in neighbours4(b, c) {
+            for o in b.neighbours4(c) {
                 if !seen[o as usize]
                     && is_rubble(o)
                     && (rule != RubbleCount::Piles || node(o) == first_node)
@@ -1114,7 +1101,7 @@ fn rubble_units(
             RubbleCount::Separating | RubbleCount::Thesis => {
                 let mut touch = BTreeSet::new();
                 for &c in &pile {
-                    for o in neighbours4(b, c) {
+                    for o in b.neighbours4(c) {
                         if free_comp[o as usize] != u32::MAX {
                             touch.insert(free_comp[o as usize]);
                         }
@@ -1175,7 +1162,7 @@ mod tests {
                 if u == NO_NODE {
                     continue;
                 }
-                for o in neighbours4(b, c) {
+                for o in b.neighbours4(c) {
                     let v = p.node_of_cell[o as usize];
                     if v != NO_NODE && v != u {
                         contacts.insert((u.min(v), u.max(v)));

@@ -33,7 +33,7 @@ pub(super) fn components(b: &Building, pass: impl Fn(CellIdx) -> bool) -> (Vec<u
         stack.push(s);
         while let Some(c) = stack.pop() {
             size += 1;
-            for m in neighbours(b, c) {
+            for m in b.neighbours4(c) {
                 if comp[m as usize] == u32::MAX && pass(m) {
                     comp[m as usize] = id;
                     stack.push(m);
@@ -43,20 +43,6 @@ pub(super) fn components(b: &Building, pass: impl Fn(CellIdx) -> bool) -> (Vec<u
         sizes.push(size);
     }
     (comp, sizes)
-}
-
-/// The 4-neighbours of a cell inside the grid, in the order north, east,
-/// south, west.
-pub(super) fn neighbours(b: &Building, c: CellIdx) -> impl Iterator<Item = CellIdx> + use<> {
-    let (r, col) = b.row_col(c);
-    let (w, h) = (b.width, b.height);
-    let cands = [
-        (r > 0).then(|| c - w as CellIdx),
-        (col + 1 < w).then(|| c + 1),
-        (r + 1 < h).then(|| c + w as CellIdx),
-        (col > 0).then(|| c - 1),
-    ];
-    cands.into_iter().flatten()
 }
 
 /// The components bordering the most of `victims` (a victim borders a
@@ -71,7 +57,8 @@ pub(super) fn bordering_most(
 ) -> (Vec<u32>, u32) {
     let mut count = vec![0u32; sizes.len()];
     for &v in victims {
-        let mut seen: Vec<u32> = neighbours(b, v)
+        let mut seen: Vec<u32> = b
+            .neighbours4(v)
             .map(|m| comp[m as usize])
             .filter(|&k| k != u32::MAX)
             .collect();
@@ -102,7 +89,7 @@ pub(super) fn room_floor(b: &Building, c: CellIdx) -> bool {
 
 /// Victims bordering the cells of `region` (a component id in `comp`).
 pub(super) fn borders(b: &Building, comp: &[u32], region: u32, v: CellIdx) -> bool {
-    neighbours(b, v).any(|m| comp[m as usize] == region)
+    b.neighbours4(v).any(|m| comp[m as usize] == region)
 }
 
 /// The cheapest way from the cells of `from` to a cell next to `target`,
@@ -124,7 +111,7 @@ pub(super) fn cheapest_way(
         dist[c as usize] = 0;
         queue.push_back(c);
     }
-    let goal: Vec<CellIdx> = neighbours(b, target).collect();
+    let goal: Vec<CellIdx> = b.neighbours4(target).collect();
     // 0-1 costs keep the deque ordered by distance: the first goal popped
     // is a cheapest one.
     let mut best: Option<CellIdx> = None;
@@ -133,7 +120,7 @@ pub(super) fn cheapest_way(
             best = Some(c);
             break;
         }
-        for m in neighbours(b, c) {
+        for m in b.neighbours4(c) {
             let Some(w) = cost(m) else { continue };
             let d = dist[c as usize] + w;
             if d < dist[m as usize] {

@@ -520,7 +520,7 @@ impl GridSim {
                 let rubble = &mut self.rubble;
                 for d in 0..n as CellIdx {
                     let near_room = std::iter::once(d)
-                        .chain(placement::neighbours(b, d))
+                        .chain(b.neighbours4(d))
                         .any(|c| rooms.contains(&b.area_of(c)));
                     if b.cell(d) == crate::map::Cell::Door && near_room && blockable(d) {
                         rubble[d as usize] = rubble[d as usize].max(h);
@@ -535,7 +535,7 @@ impl GridSim {
                         if !placement::borders(b, &oc, s, v) {
                             continue;
                         }
-                        for m in placement::neighbours(b, v) {
+                        for m in b.neighbours4(v) {
                             if oc[m as usize] != u32::MAX && blockable(m) {
                                 rubble[m as usize] = h;
                                 changed = true;

@@ -701,7 +701,7 @@ fn reach_past(s: &GridSim, from: CellIdx, dig: bool, past_victims: bool) -> Vec<
     let mut stack = vec![from];
     seen[from as usize] = true;
     while let Some(c) = stack.pop() {
-        for m in placement::neighbours(b, c) {
+        for m in b.neighbours4(c) {
             if !seen[m as usize] && pass(m) {
                 seen[m as usize] = true;
                 stack.push(m);
@@ -714,7 +714,7 @@ fn reach_past(s: &GridSim, from: CellIdx, dig: bool, past_victims: bool) -> Vec<
 /// Can a player standing on a `seen` cell face victim `v`?
 fn reaches_victim(s: &GridSim, seen: &[bool], v: usize) -> bool {
     let cell = s.victims()[v].cell.unwrap();
-    placement::neighbours(s.building(), cell).any(|m| seen[m as usize])
+    s.building().neighbours4(cell).any(|m| seen[m as usize])
 }
 
 fn top_left(randomization: Randomization, collaboration: Collaboration) -> GridConfig {
@@ -878,7 +878,9 @@ fn agents_start_where_they_can_reach_the_victims() {
             b.cell(c).walkable()
                 && s.rubble()[c as usize] == 0
                 && s.victim_at(c).is_none()
-                && !placement::neighbours(b, victim).any(|m| reach(&s, c, true)[m as usize])
+                && !b
+                    .neighbours4(victim)
+                    .any(|m| reach(&s, c, true)[m as usize])
         })
         .count();
     assert!(pocket > 100, "the pocket is there ({pocket} cells)");
@@ -965,7 +967,7 @@ fn hard_requirement_makes_the_engineer_dig_first() {
     };
     let mut s = sim(&rows, config);
     let victim = at(&s, 2, 4);
-    for m in placement::neighbours(s.building(), victim) {
+    for m in s.building().neighbours4(victim) {
         assert!(s.rubble()[m as usize] > 0, "ring cell {m} filled");
     }
     poses(
