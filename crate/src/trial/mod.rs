@@ -186,6 +186,9 @@ pub struct Trial {
     outbox: Vec<Message>,
     /// Chat sent since the last tick (delivered with the next one).
     pending_chat: Vec<ChatData>,
+    /// Interventions given by hand since the last tick ([`Trial::intervene`],
+    /// delivered with the next one).
+    pending_interventions: Vec<InterventionData>,
     /// Chat and interventions of the last tick (what frames show).
     last_chat: Vec<ChatData>,
     last_interventions: Vec<InterventionData>,
@@ -268,6 +271,7 @@ impl Trial {
             relayed: Vec::new(),
             outbox,
             pending_chat: Vec::new(),
+            pending_interventions: Vec::new(),
             last_chat: Vec::new(),
             last_interventions: Vec::new(),
             last_ms,
@@ -500,7 +504,9 @@ impl Trial {
                 .extend(rec.step_late(&self.sim, &inputs, late, now_ms)?);
         }
         self.cancel_stale_relays();
-        let (interventions, withheld) = self.advise(&chat, now_ms)?;
+        let (advised, withheld) = self.advise(&chat, now_ms)?;
+        let mut interventions = std::mem::take(&mut self.pending_interventions);
+        interventions.extend(advised);
         let ended = self.sim.done();
         if ended {
             self.finish(StopReason::Completed, now_ms)?;
@@ -616,6 +622,7 @@ impl Trial {
             relayed: self.relayed.clone(),
             outbox: Vec::new(),
             pending_chat: self.pending_chat.clone(),
+            pending_interventions: self.pending_interventions.clone(),
             last_chat: self.last_chat.clone(),
             last_interventions: self.last_interventions.clone(),
             last_ms: self.last_ms,
@@ -741,6 +748,58 @@ impl Trial {
             );
         }
         Ok(())
+    }
+
+    /// A chat line from someone outside the team (the experimenter, by
+    /// `sender` id) to seats `to` (empty: everyone), sent now. It is logged
+    /// at once and shown in the addressees' frames of the next tick; the AI
+    /// teammates do not read it.
+    pub fn announce(
+        &mut self,
+        sender: &str,
+        to: &[usize],
+        text: &str,
+        now_ms: i64,
+    ) -> Result<(), TrialError> {
+        if self.stopped {
+            return Err(TrialError::Ended);
+        }
+        let mut addressees = Vec::with_capacity(to.len());
+        for &t in to {
+            let p = self.players.get(t).ok_or(TrialError::NoSeat { seat: t })?;
+            addressees.push(p.participant_id.clone());
+        }
+        let data = self.record_chat(sender.to_string(), addressees, text.to_string(), now_ms)?;
+        self.pending_chat.push(data);
+        Ok(())
+    }
+
+    /// An intervention given by hand (the experimenter's Wizard-of-Oz
+    /// advice) to seats `receivers`, now: logged at once as an
+    /// `Intervention:Chat` line in the advisors' format, and shown in the
+    /// receivers' frames of the next tick beside the advisors' own. Its
+    /// `receivers` field is filled from `receivers`; an intervention with
+    /// `withheld` set is logged only. Like an advisor's, it never touches
+    /// the simulation, so replay is unchanged.
+    pub fn intervene(
+        &mut self,
+        mut intervention: Intervention,
+        receivers: &[usize],
+        now_ms: i64,
+    ) -> Result<InterventionData, TrialError> {
+        if self.stopped {
+            return Err(TrialError::Ended);
+        }
+        intervention.receivers = Vec::with_capacity(receivers.len());
+        for &r in receivers {
+            let p = self.players.get(r).ok_or(TrialError::NoSeat { seat: r })?;
+            intervention.receivers.push(p.participant_id.clone());
+        }
+        let data = self.record_intervention(intervention, now_ms)?;
+        if data.withheld.is_none() {
+            self.pending_interventions.push(data.clone());
+        }
+        Ok(data)
     }
 
     /// A structured message from human seat `seat` for the AI teammates

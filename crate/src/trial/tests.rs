@@ -539,3 +539,77 @@ fn seats_change_hands_and_late_inputs_are_noted() {
     let report = replay(&parse_log(&text).unwrap()).unwrap();
     assert_eq!(report.steps, 51);
 }
+
+/// What the experimenter's console sends by hand: a chat line from outside
+/// the team to one participant, and a Wizard-of-Oz intervention. Both reach
+/// only their addressees' frames of the next tick, are logged in the
+/// existing line types, and leave the simulation (and so replay) as it
+/// would have been without them; a pause is a gap between ticks, nothing
+/// else, so its log replays exactly too.
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn messages_and_interventions_by_hand_reach_their_addressees_and_replay() {
+    let config = short("saturn-a", 60);
+    let seats = [Seat::human("ada"), Seat::human("bo"), Seat::Planner];
+    let play = |by_hand: bool| {
+        let mut trial =
+            Trial::new(TrialConfig::new(config.clone(), 5, seats.clone()).logged(spec("h")))
+                .unwrap();
+        let mut lines = trial.take_lines();
+        let mut seen = Vec::new();
+        while !trial.done() {
+            let step = trial.step_count() + 1;
+            if by_hand && step == 20 {
+                trial
+                    .announce("experimenter", &[1], "bo, please keep going", clock(19) + 5)
+                    .unwrap();
+                let i = Intervention {
+                    id: "experimenter-1".into(),
+                    advisor: "experimenter".into(),
+                    content: "medic, check the west wing".into(),
+                    receivers: Vec::new(),
+                    kind: "wizard_of_oz".into(),
+                    duration_ms: 10_000,
+                    explanation: "sent by hand".into(),
+                    withheld: None,
+                };
+                let d = trial.intervene(i, &[0], clock(19) + 6).unwrap();
+                assert_eq!(d.receivers, ["ada"]);
+            }
+            // A pause: the next tick comes much later in wall-clock time.
+            let pause = if by_hand && step >= 30 { 60_000 } else { 0 };
+            let r = trial.step(&[None; N_AGENTS], clock(step) + pause).unwrap();
+            if step == 20 {
+                let frames: Vec<PlayerFrame> =
+                    (0..N_AGENTS).map(|s| trial.frame(s).unwrap()).collect();
+                seen.push(frames);
+            }
+            lines.extend(r.lines);
+        }
+        (trial.sim().state_hash(), lines, seen)
+    };
+    let (plain_hash, plain_lines, _) = play(false);
+    let (hash, lines, seen) = play(true);
+    assert_eq!(hash, plain_hash, "a message by hand changed the simulation");
+    assert_eq!(lines.len(), plain_lines.len() + 2);
+    let f = &seen[0];
+    let from_experimenter =
+        |f: &PlayerFrame| f.chat.iter().filter(|c| c.sender == "experimenter").count();
+    assert_eq!(from_experimenter(&f[0]), 0);
+    assert_eq!(from_experimenter(&f[1]), 1);
+    assert_eq!(from_experimenter(&f[2]), 0);
+    assert_eq!(f[0].interventions.len(), 1);
+    assert_eq!(f[0].interventions[0].advisor, "experimenter");
+    assert!(f[1].interventions.is_empty());
+    let parsed = parse_log(&text(&lines)).unwrap();
+    let report = replay(&parsed).unwrap();
+    assert_eq!(report.state_hash, hash);
+    assert_eq!(report.interventions.len(), 1);
+    assert_eq!(report.interventions[0].kind, "wizard_of_oz");
+    assert!(
+        report
+            .chats
+            .iter()
+            .any(|c| c.sender == "experimenter" && c.addressees == ["bo"])
+    );
+}
