@@ -48,6 +48,11 @@ export interface MissionConfig {
   log?: string;
   /** Hosted play: the protocol version to claim (tests only). */
   protocol?: number;
+  /** Hosted play: the seat's resume token as the server issued it (1–128
+   * letters, digits, `-`, `_`), used in place of the one the page keeps in
+   * `sessionStorage`: a study page hands over the token its server gave the
+   * participant, so the page takes that seat, or none. */
+  resume?: string;
 }
 
 /** Where a mission is in its life (`Mission.state`). */

@@ -10,7 +10,9 @@
 //! panel (seats, moving to a free seat, Start, Leave), quick-chat buttons,
 //! the connection status, the lag indicator, and reconnection: on a lost
 //! connection the page retries with backoff and its resume token, which it
-//! keeps in `sessionStorage` so a reload takes the seat back too.
+//! keeps in `sessionStorage` so a reload takes the seat back too. An
+//! embedding page may hand over the token instead (the config's `resume`: a
+//! study's server issues it, so the seat is the one the study assigned).
 
 use crate::dom::{
     self, AI_NOTE, CHAT_INPUT, CONN, DOWNLOAD_LOG, END, END_REASON, GAME, LAG, LEAVE, LOBBY,
@@ -40,6 +42,9 @@ struct Play {
     join: Join,
     /// The `sessionStorage` key of this team's resume token.
     token_key: String,
+    /// The resume token the embedding page gave (config `resume`), used in
+    /// place of the stored one; such a seat is never joined afresh.
+    given: Option<String>,
     socket: Socket,
     remote: Remote,
     inputs: Inputs,
@@ -69,7 +74,9 @@ struct Play {
 
 impl Play {
     fn token(&self) -> Option<String> {
-        dom::session_get(&self.token_key)
+        self.given
+            .clone()
+            .or_else(|| dom::session_get(&self.token_key))
     }
 
     /// Sends `msg` if the connection is open; false if not.
@@ -241,6 +248,8 @@ impl Play {
                 match r.then {
                     Then::Continue => self.refused = Some(r),
                     Then::Stop => self.stop(&r.text),
+                    // A seat the embedding page assigned is that seat or none.
+                    Then::JoinAfresh if self.given.is_some() => self.stop(&r.text),
                     Then::JoinAfresh => {
                         dom::session_remove(&self.token_key);
                         if !self.send(&self.join.hello(None)) {
@@ -502,6 +511,7 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Play>>, String>
     };
     let mut play = Play {
         token_key: format!("usar-resume-{}", p.team),
+        given: p.resume.clone(),
         remote: Remote::claiming(join.protocol),
         join,
         // The team code in the URL lets a proxy route every member of a

@@ -88,6 +88,11 @@ pub struct Config {
     /// Hosted play: the protocol version to claim (tests of a mismatch only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub protocol: Option<u32>,
+    /// Hosted play: the seat's resume token, as the server issued it (a
+    /// study page hands over the one its server gave the participant), in
+    /// place of the one the page keeps in `sessionStorage`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resume: Option<String>,
 }
 
 /// A configuration refused: which field, and why (with the allowed values).
@@ -149,7 +154,7 @@ fn unknown_field(error: &str) -> Option<&str> {
 }
 
 /// The config's keys, as JavaScript spells them.
-pub const FIELDS: [&str; 17] = [
+pub const FIELDS: [&str; 18] = [
     "mode",
     "mission",
     "role",
@@ -167,6 +172,7 @@ pub const FIELDS: [&str; 17] = [
     "session",
     "log",
     "protocol",
+    "resume",
 ];
 
 /// `a, b or c`.
@@ -297,6 +303,21 @@ impl Config {
                 ));
             }
         }
+        let resume = match self.resume.as_deref().map(str::trim) {
+            Some(r)
+                if !(1..=128).contains(&r.len())
+                    || !r
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') =>
+            {
+                return Err(refuse(
+                    "resume",
+                    "a resume token of 1 to 128 letters, digits, - or _ (as the server issued it)",
+                    r,
+                ));
+            }
+            r => r.filter(|_| hosted).map(str::to_string),
+        };
         let region = self.region.clone().unwrap_or_else(|| "right".to_string());
         catalog.region(&region).map_err(|e| unknown("region", e))?;
         let text = |v: &Option<String>| {
@@ -323,6 +344,7 @@ impl Config {
             session: text(&self.session),
             log: text(&self.log),
             protocol: self.protocol,
+            resume: resume.clone(),
         };
         let params = Params {
             mode,
@@ -352,6 +374,7 @@ impl Config {
                 Seat::Planner
             },
             server: self.server.clone(),
+            resume,
         };
         Ok((resolved, params))
     }
@@ -446,6 +469,47 @@ mod tests {
             .unwrap()
             .1;
         assert_eq!(s.server.as_deref(), Some("https://usar.example.org:8080"));
+    }
+
+    /// A study page hands over the seat's resume token: kept for hosted
+    /// play (trimmed), ignored by the other modes, refused when it cannot be
+    /// a token.
+    #[test]
+    fn hosted_play_takes_a_resume_token() {
+        let (r, p) = config(r#"{"mode":"play","team":"S1","resume":" 0f3a-b_9 "}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(p.resume.as_deref(), Some("0f3a-b_9"));
+        assert_eq!(r.resume.as_deref(), Some("0f3a-b_9"));
+        assert_eq!(r.resolve(1).unwrap().0, r, "a fixed point");
+        let (r, p) = config(r#"{"mode":"play","team":"S1"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!((r.resume, p.resume), (None, None));
+        let (r, p) = config(r#"{"mode":"solo","resume":"abc"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!((r.resume, p.resume), (None, None), "solo has no seat");
+        for bad in [
+            r#""""#,
+            r#""a b""#,
+            r#""<x>""#,
+            &format!("\"{}\"", "a".repeat(129)),
+        ] {
+            let e = refused(&format!(r#"{{"mode":"play","team":"S1","resume":{bad}}}"#));
+            assert_eq!(e.field, "resume", "{bad}: {e}");
+            assert!(
+                e.message.starts_with("resume must be a resume token"),
+                "{e}"
+            );
+        }
+        assert_eq!(
+            refused(r#"{"mode":"play","team":"S1","resume":7}"#).field,
+            "resume"
+        );
     }
 
     /// Each bad field is refused with its name and the values it allows.
@@ -553,6 +617,7 @@ mod tests {
             session: Some("x".into()),
             log: Some("x".into()),
             protocol: Some(1),
+            resume: Some("x".into()),
         };
         let v = serde_json::to_value(&all).unwrap();
         let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();

@@ -50,4 +50,7 @@ pub struct Params {
     pub teammates: Seat,
     /// Hosted play: the server's URL (the page's own server without one).
     pub server: Option<String>,
+    /// Hosted play: the seat's resume token the embedding page was given
+    /// (a study's server issues it), used instead of the stored one.
+    pub resume: Option<String>,
 }
