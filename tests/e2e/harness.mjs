@@ -18,6 +18,11 @@ export const artifacts = join(root, 'tests', 'artifacts');
  * the server's data directory (`--data`: session logs under `sessions/`).
  */
 export const ctx = { base: '', browser: null, bin: '', data: '' };
+/**
+ * More arguments of the harness's `usar serve` (for example `--study FILE.toml`): a
+ * test file pushes them at its top level, which runs before `before` starts the server.
+ */
+export const serverArgs = [];
 let server, profile;
 /** Browsers started by `launchBrowser`, closed in `after`. */
 const extraBrowsers = [];
@@ -71,7 +76,7 @@ before(async () => {
   // The trial server keeps its session logs in a temporary --data directory and lists
   // its live sessions (--spectate) for the spectator tests.
   ctx.data = mkdtempSync(join(tmpdir(), 'usar-e2e-data-'));
-  const args = ['serve', '--port', String(port), '--dir', root, '--data', ctx.data, '--spectate'];
+  const args = ['serve', '--port', String(port), '--dir', root, '--data', ctx.data, '--spectate', ...serverArgs];
   server = spawn(bin, args, { stdio: ['ignore', 'pipe', 'inherit'] });
   ctx.base = await new Promise((resolve, reject) => {
     let out = '';
