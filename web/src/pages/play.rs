@@ -249,7 +249,14 @@ impl Play {
                     Then::Continue => self.refused = Some(r),
                     Then::Stop => self.stop(&r.text),
                     // A seat the embedding page assigned is that seat or none.
-                    Then::JoinAfresh if self.given.is_some() => self.stop(&r.text),
+                    Then::JoinAfresh if self.given.is_some() => {
+                        let text = r.text.strip_suffix("; joining afresh.").map_or_else(
+                            || r.text.clone(),
+                            |t| format!("{t}; this page takes no other seat."),
+                        );
+                        notice(&text, &format!("{:?}", r.code));
+                        self.stop(&text);
+                    }
                     Then::JoinAfresh => {
                         dom::session_remove(&self.token_key);
                         if !self.send(&self.join.hello(None)) {
