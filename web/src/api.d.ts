@@ -7,8 +7,9 @@
 export interface MissionConfig {
   /** `solo` (default): the participant plays one role with AI teammates;
    * `play`: hosted play on a server (`team` needed); `watch`: an AI team, a
-   * live session or a log; `graph`: the room-graph simulator. */
-  mode?: "solo" | "play" | "watch" | "graph";
+   * live session or a log; `graph`: the room-graph simulator; `scene`: a
+   * still, scripted first-person scene (`scene`). */
+  mode?: "solo" | "play" | "watch" | "graph" | "scene";
   /** Mission id: `saturn-a` (default), `saturn-b`, `saturn-c`, `saturn-d`,
    * `training`. Hosted play: the team's, when the server creates it. */
   mission?: string;
@@ -53,6 +54,21 @@ export interface MissionConfig {
    * `sessionStorage`: a study page hands over the token its server gave the
    * participant, so the page takes that seat, or none. */
   resume?: string;
+  /** The views' colours: `standard` (default) or `cb`, a palette people
+   * with red-green colour blindness tell apart (roles vermillion, blue,
+   * yellow; victim types sky blue, orange, reddish purple). */
+  palette?: "standard" | "cb";
+  /** Solo mode: the guided tutorial, prompts that advance as the player
+   * moves, turns, finds a victim, does the role's action, places a marker
+   * and chats once, then free practice (false by default). Without a
+   * `mission` it runs on `training`. */
+  tutorial?: boolean;
+  /** Scene mode (the view's tests and documentation pictures): seat 0 put
+   * in front of the mission's first `victim`, `rubble`, `door` or `zone`,
+   * one step before a `signal` plate that reports a victim, or at
+   * `"row,col,dir"` (dir 0 north … 3 west); planning is skipped, the
+   * teammates stand still and each game key steps the simulator once. */
+  scene?: "victim" | "rubble" | "door" | "zone" | "signal" | string;
 }
 
 /** Where a mission is in its life (`Mission.state`). */

@@ -327,7 +327,7 @@ mod tests {
             (
                 r#"{"mode":"duet"}"#,
                 "mode",
-                "mode must be solo, play, watch or graph",
+                "mode must be solo, play, watch, graph or scene",
             ),
             (r#"{"seed":"7"}"#, "seed", "seed: invalid type: string"),
             (r#"{"seed":1.5}"#, "seed", "seed: invalid type"),

@@ -67,6 +67,56 @@ pub fn fps_view(eye: [f32; 3], yaw: f32) -> Mat4 {
     ]
 }
 
+/// View matrix of an eye at `eye` looking along heading `yaw` (as
+/// [`fps_view`]) and tilted down by `pitch` radians.
+pub fn look_view(eye: [f32; 3], yaw: f32, pitch: f32) -> Mat4 {
+    let (sp, cp) = (pitch.sin(), pitch.cos());
+    let f = [yaw.sin() * cp, -sp, -yaw.cos() * cp];
+    let r = [yaw.cos(), 0.0, yaw.sin()];
+    // up = r × f
+    let u = [
+        r[1] * f[2] - r[2] * f[1],
+        r[2] * f[0] - r[0] * f[2],
+        r[0] * f[1] - r[1] * f[0],
+    ];
+    let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    [
+        r[0],
+        u[0],
+        -f[0],
+        0.0, //
+        r[1],
+        u[1],
+        -f[1],
+        0.0, //
+        r[2],
+        u[2],
+        -f[2],
+        0.0, //
+        -dot(r, eye),
+        -dot(u, eye),
+        dot(f, eye),
+        1.0,
+    ]
+}
+
+/// Vertical field of view of the first-person camera (radians): a game's
+/// usual, wide enough to see the cell in front on the floor.
+pub const VFOV: f32 = 1.05;
+/// How far the first-person camera looks down (radians).
+pub const PITCH: f32 = 0.26;
+/// How far behind the cell centre the eye sits (m), so the cell in front is
+/// in the picture.
+pub const EYE_BACK: f32 = 0.45;
+
+/// The horizontal field of view of the first-person camera for a viewport
+/// of `aspect`: that of [`VFOV`], and never narrower than `hfov` (the
+/// participant's field of view).
+pub fn view_hfov(hfov: f32, aspect: f32) -> f32 {
+    let h = 2.0 * ((VFOV / 2.0).tan() * aspect).atan();
+    h.max(hfov)
+}
+
 /// Top-down orthographic view of the rectangle `[0,w]×[0,h]` (x east, z south; north up),
 /// fitted into a viewport of aspect `aspect` (width / height), top-aligned. Higher y is nearer.
 pub fn map_view(w: f32, h: f32, aspect: f32) -> Mat4 {
@@ -145,6 +195,18 @@ pub fn follow(
     hfov: f32,
     aspect: f32,
 ) -> Mat4 {
+    let (x, z, yaw) = eye_pose(width, from, to, t);
+    let (f, r) = ([yaw.sin(), -yaw.cos()], EYE_BACK);
+    mul(
+        &perspective_h(view_hfov(hfov, aspect), aspect, 0.05, 200.0),
+        &look_view([x - f[0] * r, EYE_HEIGHT, z - f[1] * r], yaw, PITCH),
+    )
+}
+
+/// Where the first-person eye is (cell-centre x, z and heading) a fraction
+/// `t` of the way from pose `from` to pose `to`; a move of more than 3.5
+/// cells (a jump) is not interpolated.
+pub fn eye_pose(width: usize, from: (u32, u8), to: (u32, u8), t: f32) -> (f32, f32, f32) {
     let centre = |c: u32| {
         (
             (c as usize % width) as f32 + 0.5,
@@ -158,11 +220,22 @@ pub fn follow(
     } else {
         (x0 + (x1 - x0) * t, z0 + (z1 - z0) * t)
     };
-    let yaw = lerp_yaw(yaw_of(from.1), yaw_of(to.1), t);
-    mul(
-        &perspective_h(hfov, aspect, 0.05, 200.0),
-        &fps_view([x, EYE_HEIGHT, z], yaw),
-    )
+    (x, z, lerp_yaw(yaw_of(from.1), yaw_of(to.1), t))
+}
+
+/// Projects a world point with `m` into a viewport `(x, y, w, h)` (CSS
+/// pixels); `None` when it is behind the camera.
+pub fn to_screen(m: &Mat4, p: [f32; 3], vp: (f32, f32, f32, f32)) -> Option<(f32, f32)> {
+    let v = [p[0], p[1], p[2], 1.0];
+    let o: [f32; 4] = std::array::from_fn(|r| (0..4).map(|k| m[k * 4 + r] * v[k]).sum());
+    if o[3] <= 0.05 {
+        return None;
+    }
+    let (nx, ny) = (o[0] / o[3], o[1] / o[3]);
+    Some((
+        vp.0 + (nx + 1.0) / 2.0 * vp.2,
+        vp.1 + (1.0 - ny) / 2.0 * vp.3,
+    ))
 }
 
 #[cfg(test)]
@@ -200,6 +273,19 @@ mod tests {
         let b = project(&m, [70.0, 0.0, 30.0]);
         assert!(a[0] < -0.9 && a[1] > 0.9, "{a:?}");
         assert!(b[0] > 0.9 && b[1] < -0.9, "{b:?}");
+    }
+
+    #[test]
+    fn the_first_person_camera_sees_the_cell_in_front() {
+        // Facing east from cell (5, 5) of a plan 10 wide: the far half of
+        // the cell in front, on the floor, is in the picture, below the centre.
+        let m = follow(10, (55, 1), (55, 1), 1.0, 51f32.to_radians(), 1.2);
+        let p = apply(&m, [6.8, 0.0, 5.5]);
+        assert!(p[0].abs() < 0.05 && p[1] > -1.0 && p[1] < 0.0, "{p:?}");
+        // The horizon is above the centre.
+        let h = apply(&m, [20.0, EYE_HEIGHT, 5.5]);
+        assert!(h[1] > 0.0 && h[1] < 1.0, "{h:?}");
+        assert!(view_hfov(51f32.to_radians(), 1.2) > 51f32.to_radians());
     }
 
     #[test]

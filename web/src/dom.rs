@@ -40,6 +40,31 @@ pub const PERF: &str = "perf";
 /// failed; `data-m1`, `data-low`, `data-high`, `data-window`).
 pub const FORECAST: &str = "forecast";
 pub const FORECAST_M1: &str = "forecast-m1";
+/// Victims evacuated by type out of the mission's (`data-a`, `data-b`, `data-c`).
+pub const EVACUATED: &str = "evacuated";
+/// The sound toggle (`data-muted`; `data-audio`: locked until the
+/// participant has interacted with the page, then ready or unavailable).
+pub const MUTE: &str = "mute";
+/// Opens the fuller key help.
+pub const HELP_TOGGLE: &str = "help-toggle";
+/// What is in front and what Space and E would do (`data-object`,
+/// `data-space`, `data-e`: acts, refused, depends; `data-refusal`: why the
+/// last action did nothing; `data-x`, `data-y`: where the cell in front is
+/// drawn, CSS pixels in the canvas).
+pub const TARGET: &str = "target";
+/// The centre of the first-person view.
+pub const CROSSHAIR: &str = "crosshair";
+/// Teammates' role names over the first-person view (`data-count`).
+pub const FP_LABELS: &str = "fp-labels";
+/// Notes over the dynamic map: victims as last seen, how long ago (`data-count`).
+pub const MAP_NOTES: &str = "map-notes";
+/// The role's one-line card (`data-role`).
+pub const ROLE_CARD: &str = "role-card";
+/// The on-screen cue of a signal reading (`data-beeps`, `data-result`).
+pub const CUE: &str = "cue";
+/// The guided tutorial (`data-step`, `data-done`).
+pub const TUTORIAL: &str = "tutorial";
+pub const TUTORIAL_TEXT: &str = "tutorial-text";
 /// Who the AI teammates are (`data-ai`).
 pub const AI_NOTE: &str = "ai-note";
 

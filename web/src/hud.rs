@@ -85,6 +85,69 @@ impl Hud {
     }
 }
 
+/// The role's one-line card, as ASIST's role briefings gave it.
+pub fn role_card(role: usar_core::role::Role) -> &'static str {
+    use usar_core::role::Role;
+    match role {
+        Role::Medic => {
+            "stabilizes victims with Space (a critical one needs a second player within 2 m), \
+             is the only one who sees victims' types, can carry any regular victim (E)"
+        }
+        Role::Engineer => {
+            "clears rubble with Space, one block a press; slower on foot; \
+             carries stabilized victims (E)"
+        }
+        Role::Transporter => {
+            "fastest, and not slowed by a victim; hears victims behind doors on the purple \
+             signal plates (one beep regular, two critical); carries stabilized victims (E)"
+        }
+    }
+}
+
+/// Victims evacuated by type, out of the mission's when known:
+/// "A 1/10 · B 0/10 · C 0/15".
+pub fn evacuated_text(evacuated: [u32; 3], totals: Option<[u32; 3]>) -> String {
+    let part = |k: usize, l: &str| match totals {
+        Some(t) => format!("{l} {}/{}", evacuated[k], t[k]),
+        None => format!("{l} {}", evacuated[k]),
+    };
+    format!("{} · {} · {}", part(0, "A"), part(1, "B"), part(2, "C"))
+}
+
+/// The beeps and on-screen cue of a signal reading: how many beeps (0 for
+/// no victim), its result's name (`#cue[data-result]`) and the cue's text,
+/// naming the rooms the plate reports on.
+pub fn signal_cue(
+    result: usar_core::grid::SignalResult,
+    rooms: &[usar_core::map::AreaIdx],
+    plan: &Building,
+) -> (u32, &'static str, String) {
+    use usar_core::grid::SignalResult as S;
+    let names: Vec<&str> = rooms
+        .iter()
+        .filter_map(|&a| plan.areas.get(a as usize))
+        .map(|a| scene::short_name(&a.name))
+        .collect();
+    let where_ = if names.is_empty() {
+        "in the room".to_string()
+    } else {
+        format!("in {}", names.join(", "))
+    };
+    match result {
+        S::NoVictim => (0, "no_victim", format!("Signal: no victim {where_}")),
+        S::RegularVictim => (
+            1,
+            "regular_victim",
+            format!("Signal (beep): regular victim {where_}"),
+        ),
+        S::CriticalVictim => (
+            2,
+            "critical_victim",
+            format!("Signal (beep beep): critical victim {where_}"),
+        ),
+    }
+}
+
 /// A carried victim's description from its victim code
 /// (`usar_core::grid::victim_code`), or "nothing".
 pub fn carried_text(code: Option<u8>) -> &'static str {
@@ -208,6 +271,26 @@ mod tests {
         let (hud, fp, map) = draw(&f);
         assert!(!fp.is_empty() && map.len() > fp.len() / 4);
         assert_eq!(draw(&wire), (hud, fp, map));
+    }
+
+    #[test]
+    fn evacuations_and_signal_cues() {
+        assert_eq!(
+            evacuated_text([1, 0, 2], Some([10, 10, 15])),
+            "A 1/10 · B 0/10 · C 2/15"
+        );
+        assert_eq!(evacuated_text([1, 0, 2], None), "A 1 · B 0 · C 2");
+        let plan = plan(&GridConfig::default());
+        let (n, r, text) = signal_cue(usar_core::grid::SignalResult::CriticalVictim, &[], &plan);
+        assert_eq!((n, r), (2, "critical_victim"));
+        assert!(text.contains("critical victim"), "{text}");
+        assert_eq!(
+            signal_cue(usar_core::grid::SignalResult::RegularVictim, &[], &plan).0,
+            1
+        );
+        for role in usar_core::role::Role::ALL {
+            assert!(!role_card(role).is_empty());
+        }
     }
 
     #[test]

@@ -54,9 +54,14 @@ pub mod scene;
 pub mod session;
 pub mod shell;
 pub mod spectate;
+pub mod staging;
+pub mod target;
+pub mod tutorial;
 
 #[cfg(target_arch = "wasm32")]
 pub mod api;
+#[cfg(target_arch = "wasm32")]
+pub mod audio;
 #[cfg(target_arch = "wasm32")]
 pub mod dom;
 #[cfg(target_arch = "wasm32")]

@@ -1,5 +1,10 @@
 //! One wgpu pipeline: instanced coloured boxes, drawn into two viewports
 //! (top-down map on the left 40 %, first-person view on the right 60 %).
+//!
+//! The first-person view (a perspective camera) is lit: ambient plus one
+//! directional light on per-face normals, distance fog, and a 1 m grid on the
+//! floor. The map (an orthographic camera) keeps flat top-down shading.
+//! Instances whose alpha is below 0.5 are emissive (not shaded).
 
 use crate::camera::Mat4;
 use crate::scene::{INSTANCE_FLOATS, Instance, SKY};
@@ -11,23 +16,62 @@ struct U { vp: mat4x4<f32> };
 
 struct Out {
     @builtin(position) pos: vec4<f32>,
-    @location(0) color: vec3<f32>,
+    @location(0) color: vec4<f32>,
+    @location(1) world: vec3<f32>,
+    @location(2) n: vec3<f32>,
+    @location(3) depth: f32,
 };
+
+// A perspective camera (the first-person view) has a clip w that depends on
+// the point; the orthographic map's is always 1.
+fn perspective() -> bool {
+    return abs(u.vp[0][3]) + abs(u.vp[1][3]) + abs(u.vp[2][3]) > 0.0001;
+}
 
 @vertex
 fn vs(@location(0) p: vec3<f32>, @location(1) n: vec3<f32>,
       @location(2) center: vec3<f32>, @location(3) size: vec3<f32>, @location(4) color: vec4<f32>) -> Out {
     var o: Out;
-    o.pos = u.vp * vec4<f32>(center + p * size, 1.0);
-    // Fixed per-face shading: top full, east/west and north/south sides darker.
-    let shade = 1.0 * max(n.y, 0.0) + 0.55 * max(-n.y, 0.0) + 0.85 * abs(n.x) + 0.7 * abs(n.z);
-    o.color = color.rgb * shade;
+    let world = center + p * size;
+    o.pos = u.vp * vec4<f32>(world, 1.0);
+    o.color = color;
+    o.world = world;
+    o.n = n;
+    o.depth = o.pos.w;
     return o;
 }
 
+const FOG: vec3<f32> = vec3<f32>(0.055, 0.06, 0.075);
+const SUN: vec3<f32> = vec3<f32>(0.6, 0.75, 0.2);
+
 @fragment
 fn fs(i: Out) -> @location(0) vec4<f32> {
-    return vec4<f32>(i.color, 1.0);
+    let n = i.n;
+    var c = i.color.rgb;
+    if (!perspective()) {
+        // The map, seen from above: tops at full colour.
+        let shade = 1.0 * max(n.y, 0.0) + 0.55 * max(-n.y, 0.0) + 0.85 * abs(n.x) + 0.7 * abs(n.z);
+        return vec4<f32>(c * shade, 1.0);
+    }
+    // Alpha below 0.5 marks an emissive box (cues, labels): not shaded.
+    if (i.color.a >= 0.5) {
+        // Ambient plus one directional light; each face of a box gets its
+        // own brightness, so walls at right angles read apart.
+        let sun = normalize(SUN);
+        let shade = 0.40 + 0.55 * max(dot(n, sun), 0.0) + 0.12 * abs(n.z);
+        c = c * shade * 1.15;
+        // A 1 m grid on the floor's top faces.
+        if (n.y > 0.5 && abs(i.world.y) < 0.03) {
+            let g = abs(fract(i.world.xz) - vec2<f32>(0.5, 0.5));
+            if (max(g.x, g.y) > 0.475) {
+                c = c * 0.55;
+            }
+        }
+    }
+    // Distance fog: near things crisp, far things fade into the dark.
+    let f = clamp((i.depth - 5.0) / 18.0, 0.0, 0.85);
+    c = mix(c, FOG, f);
+    return vec4<f32>(c, 1.0);
 }
 "#;
 

@@ -9,7 +9,7 @@
 //! fed frames by a server draws with the same code. Only the spectator's map
 //! ([`watch_map`]) and the event ticker read the whole `GridSim`.
 
-use usar_core::grid::layout::{AGENT, CARRIED, CHANNELS, MARKER, OBJECT, STATE, object};
+use usar_core::grid::layout::{AGENT, CARRIED, CHANNELS, DIR, MARKER, OBJECT, STATE, object};
 use usar_core::grid::{GridSim, HZ, N_AGENTS, Phase, encode_cell};
 use usar_core::map::{Building, Cell, CellIdx};
 use usar_core::role::Role;
@@ -33,20 +33,98 @@ impl Instance {
     }
 }
 
+/// FNV-1a over the bits of the instances' floats (centre, size, colour):
+/// the scene tests compare instance buffers by it.
+pub fn instances_hash<'a>(boxes: impl IntoIterator<Item = &'a Instance>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in boxes {
+        for v in b.center.iter().chain(&b.size).chain(&b.color) {
+            for byte in v.to_bits().to_le_bytes() {
+                h ^= byte as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
 pub const WALL_HEIGHT: f32 = 3.0;
-pub const EYE_HEIGHT: f32 = 1.6;
+pub const EYE_HEIGHT: f32 = 1.5;
 
 pub const WALL: [f32; 3] = [0.80, 0.74, 0.62];
 pub const FLOOR: [f32; 3] = [0.30, 0.34, 0.40];
-pub const SKY: [f64; 3] = [0.02, 0.02, 0.04];
+pub const SKY: [f64; 3] = [0.055, 0.06, 0.075];
 const REMEMBERED_FLOOR: [f32; 3] = [0.16, 0.17, 0.19];
 const TALL_FURNITURE: [f32; 3] = [0.45, 0.30, 0.20];
 const LOW_FURNITURE: [f32; 3] = [0.55, 0.42, 0.28];
 const GLASS: [f32; 3] = [0.55, 0.75, 0.85];
 const DOOR: [f32; 3] = [0.50, 0.32, 0.15];
-const RUBBLE: [f32; 3] = [0.45, 0.42, 0.40];
+const RUBBLE: [f32; 3] = [0.47, 0.44, 0.41];
+const RUBBLE_DARK: [f32; 3] = [0.36, 0.34, 0.32];
+const SKIN: [f32; 3] = [0.86, 0.66, 0.52];
+const TROUSERS: [f32; 3] = [0.16, 0.17, 0.22];
+const SHELF: [f32; 3] = [0.62, 0.48, 0.32];
+const GLYPH: [f32; 3] = [0.95, 0.95, 0.90];
 const THREAT: [f32; 3] = [0.55, 0.05, 0.05];
 const SIGNAL: [f32; 3] = [0.55, 0.25, 0.65];
+
+/// The colours a participant's views use: the standard set, or one that
+/// people with red-green colour blindness tell apart (Okabe and Ito's
+/// palette: vermillion, blue and yellow for the roles; sky blue, orange and
+/// reddish purple for the victim types).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Palette {
+    #[default]
+    Standard,
+    ColourBlind,
+}
+
+impl Palette {
+    /// `standard` or `cb` (the `palette` config key).
+    pub fn parse(s: &str) -> Option<Palette> {
+        match s {
+            "standard" => Some(Palette::Standard),
+            "cb" => Some(Palette::ColourBlind),
+            _ => None,
+        }
+    }
+
+    /// Colour of a role code (1 medic, 2 engineer, 3 transporter).
+    pub fn role(self, code: u8) -> [f32; 3] {
+        match (self, code) {
+            (Palette::ColourBlind, 1) => [0.84, 0.37, 0.0],
+            (Palette::ColourBlind, 2) => [0.0, 0.45, 0.70],
+            (Palette::ColourBlind, 3) => [0.94, 0.89, 0.26],
+            _ => role_colour(code),
+        }
+    }
+
+    /// Colour of a victim code (see [`victim_colour`]).
+    pub fn victim(self, code: u8) -> [f32; 3] {
+        match (self, code) {
+            (Palette::ColourBlind, 1 | 4) => [0.34, 0.71, 0.91],
+            (Palette::ColourBlind, 2 | 5) => [0.90, 0.62, 0.0],
+            (Palette::ColourBlind, 3 | 6) => [0.80, 0.47, 0.65],
+            (Palette::ColourBlind, 7) => [0.95, 0.95, 0.95],
+            (Palette::ColourBlind, 8) => [0.60, 0.60, 0.60],
+            _ => victim_colour(code),
+        }
+    }
+
+    /// Colour of a marker by its placer (see [`marker_colour`]).
+    pub fn marker(self, roles: &[Role; N_AGENTS], code: u8) -> [f32; 3] {
+        match ((code >> 4) as usize).checked_sub(1) {
+            Some(seat) if seat < N_AGENTS => self.role(roles[seat] as u8 + 1),
+            _ => role_colour(0),
+        }
+    }
+
+    /// The floor colour of an evacuation zone of type `t` (1 A, 2 B, 3 C).
+    pub fn zone(self, t: u8) -> [f32; 3] {
+        let v = self.victim(t);
+        [v[0] * 0.55, v[1] * 0.55, v[2] * 0.55]
+    }
+}
 
 /// Colour of a role (agent code 1 medic, 2 engineer, 3 transporter): red, blue, green.
 pub fn role_colour(code: u8) -> [f32; 3] {
@@ -119,6 +197,15 @@ pub struct Memory {
     pub prev_pose: (CellIdx, u8),
     /// Cell and direction index of the latest frame.
     pub pose: (CellIdx, u8),
+    /// The step at which each cell was last seen.
+    pub seen_step: Vec<u32>,
+    /// The step of the latest frame.
+    pub step: u32,
+    /// The colours to draw with.
+    pub palette: Palette,
+    /// Cells of the plan that block the way (walls, tall furniture, glass):
+    /// which way a door or a window runs.
+    solid: Vec<bool>,
     view_list: Vec<CellIdx>,
     seen_frame: bool,
 }
@@ -132,6 +219,14 @@ impl Memory {
             in_view: vec![false; b.len()],
             prev_pose: (0, 0),
             pose: (0, 0),
+            seen_step: vec![0; b.len()],
+            step: 0,
+            palette: Palette::Standard,
+            solid: b
+                .cells()
+                .iter()
+                .map(|c| matches!(c, Cell::Wall | Cell::Glass | Cell::TallFurniture))
+                .collect(),
             view_list: Vec::new(),
             seen_frame: false,
         }
@@ -143,6 +238,7 @@ impl Memory {
         self.prev_pose = if self.seen_frame { self.pose } else { pose };
         self.pose = pose;
         self.seen_frame = true;
+        self.step = f.step;
         for &c in &self.view_list {
             self.in_view[c as usize] = false;
         }
@@ -150,6 +246,7 @@ impl Memory {
         let o = &f.obs;
         for (&c, e) in o.cells.iter().zip(&o.contents) {
             self.last[c as usize] = [e[OBJECT], e[STATE]];
+            self.seen_step[c as usize] = f.step;
             self.in_view[c as usize] = true;
             self.view_list.push(c);
         }
@@ -170,6 +267,16 @@ impl Memory {
     pub fn seen_cells(&self) -> usize {
         self.last.iter().filter(|l| l[0] != 0).count()
     }
+
+    /// Whether a door or window at cell `c` runs north–south (walls east
+    /// and west of it) rather than east–west.
+    fn runs_north_south(&self, c: CellIdx) -> bool {
+        let k = c as usize;
+        let solid = |j: Option<usize>| j.and_then(|j| self.solid.get(j)).copied().unwrap_or(false);
+        let ew = solid(k.checked_sub(1)) as u8 + solid(Some(k + 1)) as u8;
+        let ns = solid(k.checked_sub(self.width)) as u8 + solid(Some(k + self.width)) as u8;
+        ew < ns
+    }
 }
 
 fn cell_xz(width: usize, c: CellIdx) -> (f32, f32) {
@@ -185,16 +292,164 @@ fn block(x: f32, z: f32, y0: f32, h: f32, s: f32, c: [f32; 3]) -> Instance {
     }
 }
 
-fn push_static(out: &mut Vec<Instance>, x: f32, z: f32, obj: u8, floor: [f32; 3]) {
+/// A box from its centre and full size.
+fn cuboid(center: [f32; 3], size: [f32; 3], c: [f32; 3]) -> Instance {
+    Instance {
+        center,
+        size,
+        color: rgba(c),
+    }
+}
+
+/// An emissive (unshaded) box: cues and glyphs that must read in any light.
+fn glow(center: [f32; 3], size: [f32; 3], c: [f32; 3]) -> Instance {
+    Instance {
+        center,
+        size,
+        color: [c[0], c[1], c[2], 0.0],
+    }
+}
+
+/// 3×5 bitmaps of the letters drawn in the world, top row first.
+fn glyph_rows(ch: char) -> [u8; 5] {
+    match ch {
+        'A' => [0b010, 0b101, 0b111, 0b101, 0b101],
+        'B' => [0b110, 0b101, 0b110, 0b101, 0b110],
+        'C' => [0b011, 0b100, 0b100, 0b100, 0b011],
+        'N' => [0b101, 0b111, 0b111, 0b111, 0b101],
+        'R' => [0b110, 0b101, 0b110, 0b101, 0b101],
+        'X' => [0b101, 0b101, 0b010, 0b101, 0b101],
+        'T' => [0b111, 0b010, 0b010, 0b010, 0b010],
+        'S' => [0b011, 0b100, 0b010, 0b001, 0b110],
+        '!' => [0b010, 0b010, 0b010, 0b000, 0b010],
+        '?' => [0b110, 0b001, 0b010, 0b000, 0b010],
+        '+' => [0b000, 0b010, 0b111, 0b010, 0b000],
+        _ => [0; 5],
+    }
+}
+
+/// The letter `ch` lying flat centred on `at` (x, height, z), `px` metres a
+/// pixel, its top pointing along `dir` (0 north … 3 west: away from a viewer
+/// who faces that way, as road markings read).
+fn floor_glyph(out: &mut Vec<Instance>, ch: char, at: [f32; 3], px: f32, dir: u8, c: [f32; 3]) {
+    let [x, y, z] = at;
+    let (fx, fz) = [(0.0, -1.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0)][dir as usize & 3];
+    // Right of the reader: forward turned clockwise.
+    let (rx, rz) = (-fz, fx);
+    for (row, bits) in glyph_rows(ch).iter().enumerate() {
+        for col in 0..3 {
+            if bits & (0b100 >> col) == 0 {
+                continue;
+            }
+            let u = (col as f32 - 1.0) * px;
+            let v = (2.0 - row as f32) * px;
+            out.push(glow(
+                [x + rx * u + fx * v, y, z + rz * u + fz * v],
+                [px * 0.92, 0.01, px * 0.92],
+                c,
+            ));
+        }
+    }
+}
+
+/// The letter a marker kind shows on its block.
+fn marker_letter(code: u8) -> char {
+    match code & 0x0f {
+        1 => 'A',
+        2 => 'B',
+        3 => 'N',
+        4 => 'R',
+        5 => 'C',
+        6 => 'X',
+        7 => 'T',
+        8 => 'S',
+        _ => '?',
+    }
+}
+
+/// A marker block (as the testbed's): a cube in its placer's colour in the
+/// cell's north-west corner, the kind's letter on top.
+fn push_marker(out: &mut Vec<Instance>, x: f32, z: f32, colour: [f32; 3], code: u8, dir: u8) {
+    let (mx, mz) = (x - 0.27, z - 0.27);
+    out.push(cuboid([mx, 0.2, mz], [0.4, 0.4, 0.4], colour));
+    floor_glyph(out, marker_letter(code), [mx, 0.405, mz], 0.09, dir, GLYPH);
+}
+
+fn push_static(
+    out: &mut Vec<Instance>,
+    mem: &Memory,
+    c: CellIdx,
+    obj: u8,
+    floor: [f32; 3],
+    dim: bool,
+) {
+    let (x, z) = cell_xz(mem.width, c);
+    let shade = |col: [f32; 3]| if dim { grey(col) } else { col };
     match obj {
-        object::WALL => out.push(block(x, z, 0.0, WALL_HEIGHT, 1.0, WALL)),
-        object::TALL_FURNITURE => out.push(block(x, z, 0.0, 2.2, 0.9, TALL_FURNITURE)),
+        object::WALL => out.push(block(x, z, 0.0, WALL_HEIGHT, 1.0, shade(WALL))),
+        object::TALL_FURNITURE => {
+            out.push(block(x, z, 0.0, 2.2, 0.9, shade(TALL_FURNITURE)));
+            if !dim {
+                // Shelves: a bookcase, not a wall.
+                for y in [0.55, 1.1, 1.65] {
+                    out.push(cuboid([x, y, z], [0.94, 0.06, 0.94], SHELF));
+                }
+            }
+        }
         object::LOW_FURNITURE => {
             out.push(block(x, z, -0.1, 0.1, 1.0, floor));
-            out.push(block(x, z, 0.0, 0.8, 0.9, LOW_FURNITURE));
+            // A table: top and four legs.
+            out.push(cuboid(
+                [x, 0.76, z],
+                [0.92, 0.08, 0.92],
+                shade(LOW_FURNITURE),
+            ));
+            if !dim {
+                for (dx, dz) in [(-0.38, -0.38), (0.38, -0.38), (-0.38, 0.38), (0.38, 0.38)] {
+                    out.push(cuboid(
+                        [x + dx, 0.36, z + dz],
+                        [0.08, 0.72, 0.08],
+                        TALL_FURNITURE,
+                    ));
+                }
+            }
         }
-        object::GLASS => out.push(block(x, z, 0.0, WALL_HEIGHT, 0.35, GLASS)),
-        object::DOOR => out.push(block(x, z, -0.1, 0.1, 1.0, DOOR)),
+        object::GLASS => {
+            // A window: sill and lintel of wall, a pale pane between.
+            let ns = mem.runs_north_south(c);
+            let pane = if ns { [0.1, 1.7, 1.0] } else { [1.0, 1.7, 0.1] };
+            out.push(block(x, z, 0.0, 0.9, 1.0, shade(WALL)));
+            out.push(cuboid([x, 1.75, z], pane, shade(GLASS)));
+            out.push(block(x, z, 2.6, 0.4, 1.0, shade(WALL)));
+        }
+        object::DOOR => {
+            // A doorway: wooden threshold, frame posts, lintel above, and the
+            // open leaf against one post.
+            out.push(block(x, z, -0.1, 0.1, 1.0, shade(DOOR)));
+            out.push(block(x, z, 2.3, WALL_HEIGHT - 2.3, 1.0, shade(WALL)));
+            if !dim {
+                let ns = mem.runs_north_south(c);
+                // The posts stand at the ends of the opening, against the
+                // walls on either side (north and south of a doorway in a
+                // wall that runs north–south).
+                let post = |o: f32| {
+                    if ns {
+                        cuboid([x, 1.15, z + o], [1.0, 2.3, 0.1], DOOR)
+                    } else {
+                        cuboid([x + o, 1.15, z], [0.1, 2.3, 1.0], DOOR)
+                    }
+                };
+                out.push(post(-0.45));
+                out.push(post(0.45));
+                // The leaf, swung open against the south (or east) post.
+                let leaf = if ns {
+                    cuboid([x - 0.2, 1.05, z + 0.36], [0.55, 2.1, 0.06], LOW_FURNITURE)
+                } else {
+                    cuboid([x + 0.36, 1.05, z - 0.2], [0.06, 2.1, 0.55], LOW_FURNITURE)
+                };
+                out.push(leaf);
+            }
+        }
         _ => out.push(block(x, z, -0.1, 0.1, 1.0, floor)),
     }
 }
@@ -210,64 +465,166 @@ pub fn first_person(mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>) {
         if l[0] == 0 || mem.in_view[k] {
             continue;
         }
-        let (x, z) = cell_xz(w, k as CellIdx);
         match l[0] {
             object::WALL | object::TALL_FURNITURE | object::GLASS | object::DOOR => {
-                push_static(out, x, z, l[0], REMEMBERED_FLOOR)
+                push_static(out, mem, k as CellIdx, l[0], REMEMBERED_FLOOR, true)
             }
-            _ => out.push(block(x, z, -0.1, 0.1, 1.0, REMEMBERED_FLOOR)),
+            _ => {
+                let (x, z) = cell_xz(w, k as CellIdx);
+                out.push(block(x, z, -0.1, 0.1, 1.0, REMEMBERED_FLOOR))
+            }
         }
     }
+    let dir = f.dir as u8;
     for (&c, e) in o.cells.iter().zip(&o.contents) {
-        let (x, z) = cell_xz(w, c);
-        push_cell(out, &mem.roles, x, z, e, c == f.cell);
+        push_cell(out, mem, c, e, c == f.cell, dir);
     }
-    // Markers are on the shared map even outside the view; in 3D only those in view.
+    // Markers are on the shared map even outside the view; in 3D, those on
+    // cells the participant has seen (the ones in view are drawn with their cell).
     for &(c, m) in &o.markers {
-        if mem.in_view[c as usize] {
+        let k = c as usize;
+        if k < mem.last.len() && mem.last[k][0] != 0 && !mem.in_view[k] {
             let (x, z) = cell_xz(w, c);
-            out.push(block(x, z, 0.0, 0.06, 0.5, marker_colour(&mem.roles, m)));
+            push_marker(out, x, z, grey(mem.palette.marker(&mem.roles, m)), m, dir);
         }
+    }
+}
+
+/// A victim lying on the floor of (x, z), clothed in the colour of what
+/// this role may know of its type: untreated with a red "!" above it,
+/// stabilized with a bandage and a green cross.
+fn push_victim(out: &mut Vec<Instance>, x: f32, z: f32, code: u8, palette: Palette) {
+    let cloth = palette.victim(code);
+    let stabilized = matches!(code, 4 | 5 | 6 | 8);
+    // Lying east–west within the cell, head west: head, torso, two legs.
+    out.push(cuboid([x - 0.36, 0.12, z], [0.2, 0.2, 0.2], SKIN));
+    out.push(cuboid([x - 0.05, 0.13, z], [0.42, 0.26, 0.38], cloth));
+    out.push(cuboid(
+        [x + 0.3, 0.08, z - 0.1],
+        [0.3, 0.16, 0.15],
+        TROUSERS,
+    ));
+    out.push(cuboid(
+        [x + 0.3, 0.08, z + 0.1],
+        [0.3, 0.16, 0.15],
+        TROUSERS,
+    ));
+    if stabilized {
+        out.push(cuboid(
+            [x - 0.05, 0.14, z],
+            [0.12, 0.28, 0.40],
+            [0.95, 0.95, 0.95],
+        ));
+        let g = [0.2, 0.9, 0.3];
+        out.push(glow([x, 0.85, z], [0.32, 0.1, 0.1], g));
+        out.push(glow([x, 0.85, z], [0.1, 0.32, 0.1], g));
+    } else {
+        let r = [1.0, 0.2, 0.15];
+        out.push(glow([x, 0.95, z], [0.09, 0.26, 0.09], r));
+        out.push(glow([x, 0.7, z], [0.09, 0.09, 0.09], r));
+    }
+}
+
+/// A teammate standing on (x, z), facing direction code `d` (1 north … 4
+/// west, 0 unknown), in its role's colour; carrying a victim across the
+/// shoulders when `carried` is a victim code.
+fn push_teammate(
+    out: &mut Vec<Instance>,
+    x: f32,
+    z: f32,
+    colour: [f32; 3],
+    d: u8,
+    carried: u8,
+    palette: Palette,
+) {
+    // Across the body: east–west for someone facing north or south.
+    let across_x = matches!(d, 0 | 1 | 3);
+    let sz = |w: f32, h: f32, t: f32| if across_x { [w, h, t] } else { [t, h, w] };
+    let at = |u: f32, y: f32| {
+        if across_x {
+            [x + u, y, z]
+        } else {
+            [x, y, z + u]
+        }
+    };
+    out.push(cuboid(at(-0.11, 0.42), sz(0.16, 0.84, 0.18), TROUSERS));
+    out.push(cuboid(at(0.11, 0.42), sz(0.16, 0.84, 0.18), TROUSERS));
+    out.push(cuboid(at(0.0, 1.14), sz(0.46, 0.62, 0.26), colour));
+    out.push(cuboid(at(-0.3, 1.12), sz(0.12, 0.6, 0.14), colour));
+    out.push(cuboid(at(0.3, 1.12), sz(0.12, 0.6, 0.14), colour));
+    out.push(cuboid(at(0.0, 1.6), [0.26, 0.28, 0.26], SKIN));
+    if carried != 0 {
+        let c = palette.victim(carried);
+        out.push(cuboid(at(0.0, 1.52), sz(0.8, 0.22, 0.3), c));
     }
 }
 
 fn push_cell(
     out: &mut Vec<Instance>,
-    roles: &[Role; N_AGENTS],
-    x: f32,
-    z: f32,
+    mem: &Memory,
+    c: CellIdx,
     e: &[u8; CHANNELS],
     is_me: bool,
+    dir: u8,
 ) {
+    let (x, z) = cell_xz(mem.width, c);
+    let pal = mem.palette;
     match e[OBJECT] {
         object::RUBBLE => {
             out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
-            let h = e[STATE].clamp(1, 3) as f32;
-            out.push(block(x, z, 0.0, h, 1.0, RUBBLE));
+            // Stacked blocks of gravel, one per unit of height.
+            let h = e[STATE].clamp(1, 3);
+            for k in 0..h {
+                let col = if k % 2 == 0 { RUBBLE } else { RUBBLE_DARK };
+                let j = 0.03 * ((c as usize + k as usize) % 3) as f32;
+                out.push(cuboid(
+                    [x + j - 0.03, k as f32 * 0.9 + 0.45, z - j + 0.03],
+                    [0.94 - j, 0.9, 0.96],
+                    col,
+                ));
+            }
+            let top = h as f32 * 0.9;
+            out.push(cuboid(
+                [x - 0.2, top + 0.08, z + 0.15],
+                [0.25, 0.16, 0.22],
+                RUBBLE_DARK,
+            ));
+            out.push(cuboid(
+                [x + 0.22, top + 0.06, z - 0.18],
+                [0.2, 0.12, 0.2],
+                RUBBLE,
+            ));
         }
         object::VICTIM => {
             out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
-            out.push(block(x, z, 0.0, 0.45, 0.8, victim_colour(e[STATE])));
+            push_victim(out, x, z, e[STATE], pal);
         }
-        object::ZONE => out.push(block(x, z, -0.1, 0.12, 1.0, zone_colour(e[STATE]))),
+        object::ZONE => {
+            out.push(block(x, z, -0.1, 0.1, 1.0, pal.zone(e[STATE])));
+            let letter = match e[STATE] {
+                1 => 'A',
+                2 => 'B',
+                _ => 'C',
+            };
+            floor_glyph(out, letter, [x, 0.006, z], 0.15, dir, GLYPH);
+        }
         object::THREAT_PLATE => {
             out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
-            out.push(block(x, z, 0.0, 0.05, 0.8, THREAT));
+            out.push(block(x, z, 0.0, 0.05, 0.85, THREAT));
+            floor_glyph(out, '!', [x, 0.056, z], 0.14, dir, [1.0, 0.85, 0.1]);
         }
         object::SIGNAL_PLATE => {
             out.push(block(x, z, -0.1, 0.1, 1.0, FLOOR));
             out.push(block(x, z, 0.0, 0.05, 0.8, SIGNAL));
+            out.push(block(x, z, 0.05, 0.01, 0.4, [0.8, 0.6, 0.95]));
         }
-        o => push_static(out, x, z, o, FLOOR),
+        o => push_static(out, mem, c, o, FLOOR, false),
     }
     if e[AGENT] != 0 && !is_me {
-        out.push(block(x, z, 0.0, 1.8, 0.6, role_colour(e[AGENT])));
-        if e[CARRIED] != 0 {
-            out.push(block(x, z, 1.8, 0.3, 0.5, victim_colour(e[CARRIED])));
-        }
+        push_teammate(out, x, z, pal.role(e[AGENT]), e[DIR], e[CARRIED], pal);
     }
     if e[MARKER] != 0 {
-        out.push(block(x, z, 0.0, 0.06, 0.5, marker_colour(roles, e[MARKER])));
+        push_marker(out, x, z, pal.marker(&mem.roles, e[MARKER]), e[MARKER], dir);
     }
 }
 
@@ -295,6 +652,7 @@ fn tile(x: f32, z: f32, layer: f32, s: f32, c: [f32; 3]) -> Instance {
 pub fn map(b: &Building, mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>) {
     out.clear();
     let w = b.width;
+    let pal = mem.palette;
     for (k, &cell) in b.cells().iter().enumerate() {
         let (x, z) = cell_xz(w, k as CellIdx);
         let l = mem.last[k];
@@ -306,38 +664,62 @@ pub fn map(b: &Building, mem: &Memory, f: &PlayerFrame, out: &mut Vec<Instance>)
                 object::GLASS => GLASS,
                 object::DOOR => DOOR,
                 object::RUBBLE => RUBBLE,
-                object::VICTIM => victim_colour(l[1]),
-                object::ZONE => zone_colour(l[1]),
+                object::VICTIM => pal.victim(l[1]),
+                object::ZONE => pal.zone(l[1]),
                 object::THREAT_PLATE => THREAT,
                 object::SIGNAL_PLATE => SIGNAL,
                 _ => FLOOR,
             };
-            let c = if mem.in_view[k] { c } else { grey(c) };
-            out.push(tile(x, z, L_SEEN, 1.0, c));
+            let c = if mem.in_view[k] {
+                c
+            } else if l[0] == object::VICTIM {
+                // A victim as last seen keeps its colour, a little darker.
+                [c[0] * 0.75, c[1] * 0.75, c[2] * 0.75]
+            } else {
+                grey(c)
+            };
+            // Victims stand out over the floor around them.
+            let size = if l[0] == object::VICTIM { 1.4 } else { 1.0 };
+            let layer = if l[0] == object::VICTIM {
+                L_SEEN + 0.05
+            } else {
+                L_SEEN
+            };
+            out.push(tile(x, z, layer, size, c));
         } else if matches!(cell, Cell::Wall | Cell::TallFurniture | Cell::Glass) {
             out.push(tile(x, z, L_PLAN, 1.0, [0.26, 0.26, 0.30]));
+        } else if let Some(zone) = b.zone_of(k as CellIdx) {
+            // The evacuation zones are on the plan (public).
+            let t = b.zones[zone].victim_type.index() as u8 + 1;
+            out.push(tile(x, z, L_PLAN, 1.0, grey(pal.zone(t))));
         }
     }
     for &(c, m) in &f.obs.markers {
         let (x, z) = cell_xz(w, c);
-        out.push(tile(x, z, L_MARK, 0.7, marker_colour(&mem.roles, m)));
+        out.push(tile(x, z, L_MARK, 0.7, pal.marker(&mem.roles, m)));
     }
     for (&c, e) in f.obs.cells.iter().zip(&f.obs.contents) {
         if e[AGENT] != 0 && c != f.cell {
             let (x, z) = cell_xz(w, c);
-            out.push(tile(x, z, L_SELF, TEAMMATE_TILE, role_colour(e[AGENT])));
+            out.push(tile(x, z, L_SELF, TEAMMATE_TILE, pal.role(e[AGENT])));
         }
     }
+    // The participant: a white square and an arrow of their role's colour
+    // pointing the way they face.
     let (x, z) = cell_xz(w, f.cell);
     let (dr, dc) = f.dir.delta();
-    out.push(tile(x, z, L_SELF, 1.6, [1.0, 1.0, 1.0]));
-    out.push(tile(
-        x + dc as f32 * 1.3,
-        z + dr as f32 * 1.3,
-        L_SELF,
-        1.0,
-        colour_of(f.role),
-    ));
+    let me = pal.role(f.role as u8 + 1);
+    out.push(tile(x, z, L_SELF, 1.8, [1.0, 1.0, 1.0]));
+    out.push(tile(x, z, L_SELF + 0.01, 1.1, me));
+    for (d, s) in [(1.3, 1.1), (2.1, 0.75), (2.7, 0.4)] {
+        out.push(tile(
+            x + dc as f32 * d,
+            z + dr as f32 * d,
+            L_SELF,
+            s,
+            [1.0, 1.0, 1.0],
+        ));
+    }
 }
 
 /// Room labels for the dynamic map: (name, x, z) at the centroid of each
@@ -554,7 +936,7 @@ pub fn event_text(sim: &GridSim, e: &usar_core::grid::Event) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use usar_core::grid::GridConfig;
+    use usar_core::grid::{Action, GridConfig};
     use usar_core::trial::{Seat, Trial, TrialConfig};
 
     /// The frame of seat 0 of a fresh trial on the default mission.
@@ -586,6 +968,122 @@ mod tests {
         }
         map(b, &mem, &f, &mut boxes);
         assert!(boxes.len() > f.obs.cells.len());
+    }
+
+    /// Both views' instance buffers of a participant in seat 0 of `sim`
+    /// stepped with `inputs` (seat 0's), one hash per step.
+    fn scene_hashes(mut sim: GridSim, inputs: &[Action]) -> (Vec<u64>, Vec<CellIdx>, u64) {
+        let vis = crate::spectate::visibility(&sim);
+        let b = sim.building().clone();
+        let mut mem = Memory::new(&b, sim.config().roles);
+        let (mut fp, mut mp) = (Vec::new(), Vec::new());
+        let mut f = PlayerFrame::default();
+        let mut hashes = Vec::new();
+        let mut seen = Vec::new();
+        for &a in inputs {
+            let mut step = [usar_core::grid::AgentInput::default(); N_AGENTS];
+            step[0] = a.into();
+            sim.step(&step);
+            crate::staging::frame(&sim, &vis, &mut f);
+            mem.update(&f);
+            first_person(&mem, &f, &mut fp);
+            map(&b, &mem, &f, &mut mp);
+            hashes.push(instances_hash(fp.iter().chain(&mp)));
+            seen.extend(&f.obs.cells);
+        }
+        seen.sort_unstable();
+        seen.dedup();
+        (hashes, seen, sim.state_hash())
+    }
+
+    /// The test: nothing outside the participant's observation and
+    /// memory reaches the scene. Two missions that differ only in cells the
+    /// participant never sees (victims and rubble added there, a victim
+    /// taken away, the teammates elsewhere) give equal instance buffers at
+    /// every step of a walk, while the simulations differ.
+    #[test]
+    fn unseen_content_does_not_change_the_instance_buffers() {
+        use usar_core::grid::Dir;
+        use usar_core::map::{Victim, VictimType};
+        let config = GridConfig {
+            mission: "training".into(),
+            planning: false,
+            ..GridConfig::default()
+        };
+        let a = GridSim::new(config.clone(), 5).unwrap();
+        let walk: Vec<Action> = [
+            Action::Forward1,
+            Action::TurnRight,
+            Action::Forward1,
+            Action::Forward1,
+            Action::TurnLeft,
+            Action::Forward2,
+            Action::TurnLeft,
+            Action::Forward1,
+            Action::Still,
+        ]
+        .into_iter()
+        .cycle()
+        .take(40)
+        .collect();
+        let (hash_a, seen, state_a) = scene_hashes(a.clone(), &walk);
+        assert!(seen.len() > 20, "the walk sees {} cells", seen.len());
+        // Changes only where seat 0 never looks.
+        let b = a.building();
+        let unseen = |c: CellIdx| seen.binary_search(&c).is_err();
+        let free: Vec<CellIdx> = (0..b.len() as CellIdx)
+            .filter(|&c| {
+                unseen(c)
+                    && b.cell(c) == Cell::Floor
+                    && a.victim_at(c).is_none()
+                    && a.rubble()[c as usize] == 0
+                    && a.zone_type(c).is_none()
+                    && a.agent_at(c).is_none()
+                    && a.signal_plate_at(c).is_none()
+                    && a.threat_plate_at(c).is_none()
+            })
+            .collect();
+        assert!(free.len() > 10);
+        let mut scenario = a.scenario().clone();
+        let m = &mut scenario.mission;
+        let hidden_victim = m.victims.iter().position(|v| unseen(v.cell));
+        if let Some(k) = hidden_victim {
+            m.victims.remove(k);
+        }
+        m.victims.push(Victim {
+            id: "unseen-1".into(),
+            victim_type: VictimType::C,
+            cell: free[0],
+        });
+        m.rubble[free[free.len() / 2] as usize] = 3;
+        let mut other = GridSim::with_scenario(scenario, config, 5).unwrap();
+        // The same start for seat 0; a teammate the walk never sees stands
+        // elsewhere, out of view too.
+        let pose = |i: usize| (a.agents()[i].cell, a.agents()[i].dir);
+        let me = pose(0);
+        let mut moved = 0;
+        let mut poses = [me, pose(1), pose(2)];
+        for (i, p) in poses.iter_mut().enumerate().skip(1) {
+            if unseen(p.0) {
+                *p = (free[2 + i], Dir::West);
+                moved += 1;
+            }
+        }
+        other.set_poses(poses).unwrap();
+        assert!(moved > 0 || hidden_victim.is_some(), "nothing hidden moved");
+        let (hash_b, _, state_b) = scene_hashes(other, &walk);
+        assert_ne!(state_a, state_b, "the two missions differ");
+        assert_eq!(hash_a, hash_b, "unseen content reached the scene");
+        // And what the participant does see does reach it.
+        let mut seen_change = a.clone();
+        let near = seen
+            .iter()
+            .copied()
+            .find(|&c| b.cell(c) == Cell::Floor && a.victim_at(c).is_none() && c != me.0)
+            .unwrap();
+        seen_change.set_agent_pose(1, near, Dir::North).unwrap();
+        let (hash_c, _, _) = scene_hashes(seen_change, &walk);
+        assert_ne!(hash_a, hash_c, "a teammate in view changes the scene");
     }
 
     #[test]

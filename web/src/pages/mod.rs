@@ -5,6 +5,7 @@
 
 mod graph;
 mod play;
+mod scene;
 mod solo;
 mod watch;
 
@@ -21,6 +22,7 @@ pub fn start(p: Params, control: Control) -> Pin<Box<dyn Future<Output = Result<
         "play" => Box::pin(play::start(p, control)),
         "watch" => Box::pin(watch::start(p, control)),
         "graph" => Box::pin(graph::start(p, control)),
+        "scene" => Box::pin(scene::start(p, control)),
         mode => {
             let e = format!("mode must be {}, not {mode:?}", MODES.join(", "));
             Box::pin(async move { Err(e) })

@@ -19,17 +19,20 @@
 //! condition stops the page with an error before anything starts.
 
 use crate::advisor::{self, GateSlot, PageAdvisor, ProjectionSlot};
-use crate::dom::{self, AI_NOTE, CHAT_INPUT, DOWNLOAD_LOG, MISSION, ROLE};
+use crate::dom::{self, AI_NOTE, CHAT_INPUT, DOWNLOAD_LOG, MISSION, ROLE, TUTORIAL, TUTORIAL_TEXT};
 use crate::forecast::Forecast;
 use crate::gfx::Gfx;
 use crate::keys;
 use crate::participant::{self, Participant};
+use crate::scene::Palette;
 use crate::session::{self, Session};
 use crate::shell::{self, Clock, Control, MAX_STEPS_PER_FRAME, Page, Params};
+use crate::target::Rules;
+use crate::tutorial::Tutorial;
 use std::cell::RefCell;
 use std::rc::{Rc, Weak};
 use usar_core::catalog::Catalog;
-use usar_core::grid::{AgentInput, GridConfig, HZ, N_AGENTS};
+use usar_core::grid::{Action, AgentInput, GridConfig, HZ, N_AGENTS};
 use usar_core::log::StopReason;
 use usar_core::role::Role;
 use usar_core::trial::{PlayerFrame, Seat, Trial, TrialConfig, TrialError};
@@ -60,6 +63,12 @@ struct Solo {
     advisor: PageAdvisor,
     /// The embedding page's controls and the events it hears.
     control: Control,
+    /// The guided tutorial (`tutorial=on`), fed the participant's frames.
+    tutorial: Option<Tutorial>,
+    /// The participant's action of the latest tick, and whether they
+    /// chatted since (for the tutorial).
+    sent: Option<Action>,
+    chatted: bool,
 }
 
 impl Solo {
@@ -68,6 +77,7 @@ impl Solo {
     fn tick(&mut self) {
         let mut human = [None; N_AGENTS];
         human[ME] = self.queued.take();
+        self.sent = human[ME].map(|i: AgentInput| i.action);
         let ended = match self.trial.step(&human, dom::unix_ms()) {
             Ok(report) => {
                 self.session.extend(&report.lines);
@@ -105,6 +115,16 @@ impl Solo {
     /// Takes in the latest frame: memory, chat, interventions.
     fn observe(&mut self) {
         self.view.observe(&self.frame);
+        if let Some(t) = &mut self.tutorial {
+            t.update(
+                &self.frame,
+                self.sent.take(),
+                std::mem::take(&mut self.chatted),
+            );
+            dom::set_text(TUTORIAL_TEXT, &t.prompt());
+            dom::set_attr(TUTORIAL, "data-step", t.step.name());
+            dom::set_attr(TUTORIAL, "data-done", &t.done().to_string());
+        }
         let me = &self.trial.players()[ME].participant_id;
         let names = &self.names;
         // The participant's own lines were shown when sent.
@@ -205,6 +225,18 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
         .scenario(&config.mission, &config.region)
         .map_err(|e| e.to_string())?;
     let max_score = scenario.mission.max_score();
+    // Public facts of the mission: how many victims of each type, the
+    // points and how many players a critical victim needs.
+    let mut totals = [0u32; 3];
+    for v in &scenario.mission.victims {
+        totals[v.victim_type.index()] += 1;
+    }
+    let m = &scenario.mission;
+    let rules = Rules::new(
+        &config,
+        m.critical_players,
+        (m.points.regular, m.points.critical),
+    );
     let plan = scenario.into_plan();
     let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
     let roles = config.roles;
@@ -261,10 +293,17 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
     if let Some(slot) = projection {
         forecast.publish_to(slot);
     }
+    let mut view = Participant::with_fov(plan.building, roles, hfov);
+    view.rules = rules;
+    view.totals = Some(totals);
+    view.set_palette(Palette::parse(&p.palette).unwrap_or_default());
+    view.install_input();
+    let tutorial = p.tutorial.then(|| Tutorial::new(p.role));
+    dom::show(TUTORIAL, tutorial.is_some());
     let mut game = Solo {
         trial,
         frame,
-        view: Participant::with_fov(plan.building, roles, hfov),
+        view,
         names,
         queued: None,
         clock: Clock::new(STEP_MS, MAX_STEPS_PER_FRAME, p.speed),
@@ -274,6 +313,9 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
         max_score,
         advisor: PageAdvisor::new(mode, gate),
         control,
+        tutorial,
+        sent: None,
+        chatted: false,
     };
     game.observe();
     game.refresh();
@@ -308,6 +350,7 @@ fn install_keys(game: &Rc<RefCell<Solo>>) {
                     let g = &mut *g;
                     g.session.extend(&g.trial.take_lines());
                     dom::chat_line(&g.names[ME].1, text);
+                    g.chatted = true;
                     dom::set_attr(CHAT_INPUT, "data-posted", "team");
                 }
                 Err(e) => dom::advisor_line(&format!("chat not sent: {e}")),

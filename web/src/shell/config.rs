@@ -16,7 +16,10 @@ use usar_core::role::Role;
 use usar_core::trial::Seat;
 
 /// The modes a mission can run in.
-pub const MODES: [&str; 4] = ["solo", "play", "watch", "graph"];
+pub const MODES: [&str; 5] = ["solo", "play", "watch", "graph", "scene"];
+/// The scripted scenes of scene mode: the participant put in front of the
+/// first such thing of the mission (or at `row,col,dir`).
+pub const SCENES: [&str; 5] = ["victim", "rubble", "door", "zone", "signal"];
 /// Who plays the seats the participant does not (solo mode).
 pub const TEAMMATES: [&str; 2] = ["agents", "random"];
 /// The fastest a page's clock runs (× real time).
@@ -93,6 +96,21 @@ pub struct Config {
     /// place of the one the page keeps in `sessionStorage`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub resume: Option<String>,
+    /// The colours of a participant's views: `standard` (default) or `cb`,
+    /// a set people with red-green colour blindness tell apart.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub palette: Option<String>,
+    /// Solo mode: the guided tutorial (prompts that advance as the player
+    /// does each thing once, then free practice); on the training mission
+    /// unless `mission` names another.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tutorial: Option<bool>,
+    /// Scene mode (tests and screenshots): where the participant stands, in
+    /// front of the first `victim`, `rubble`, `door` or `zone` of the
+    /// mission, one step before a `signal` plate that reports a victim, or
+    /// at `row,col,dir` (dir 0 north … 3 west). The scene steps once per key.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<String>,
 }
 
 /// A configuration refused: which field, and why (with the allowed values).
@@ -154,7 +172,7 @@ fn unknown_field(error: &str) -> Option<&str> {
 }
 
 /// The config's keys, as JavaScript spells them.
-pub const FIELDS: [&str; 18] = [
+pub const FIELDS: [&str; 21] = [
     "mode",
     "mission",
     "role",
@@ -173,7 +191,20 @@ pub const FIELDS: [&str; 18] = [
     "log",
     "protocol",
     "resume",
+    "palette",
+    "tutorial",
+    "scene",
 ];
+
+/// The palettes a participant's views can use.
+pub const PALETTES: [&str; 2] = ["standard", "cb"];
+
+/// A pose `row,col,dir` (dir 0 north … 3 west) of scene mode.
+pub fn parse_pose(s: &str) -> Option<(usize, usize, u8)> {
+    let mut it = s.split(',').map(|p| p.trim().parse::<usize>().ok());
+    let (r, c, d) = (it.next()??, it.next()??, it.next()??);
+    (it.next().is_none() && d < 4).then_some((r, c, d as u8))
+}
 
 /// `a, b or c`.
 fn either(values: &[&str]) -> String {
@@ -216,7 +247,40 @@ impl Config {
                 Some(m.clone())
             }
             None if hosted => None,
+            None if self.tutorial == Some(true) => Some("training".to_string()),
             None => Some("saturn-a".to_string()),
+        };
+        let palette = self
+            .palette
+            .as_deref()
+            .map(str::trim)
+            .unwrap_or("standard")
+            .to_string();
+        if !PALETTES.contains(&palette.as_str()) {
+            return Err(refuse("palette", &either(&PALETTES), &palette));
+        }
+        let tutorial = self.tutorial.unwrap_or(false);
+        if tutorial && mode != "solo" {
+            return Err(ConfigError::new(
+                "tutorial",
+                format!("tutorial is for solo mode only, not {mode}"),
+            ));
+        }
+        let scene = match (mode.as_str(), self.scene.as_deref().map(str::trim)) {
+            ("scene", Some(s)) if SCENES.contains(&s) || parse_pose(s).is_some() => {
+                Some(s.to_string())
+            }
+            ("scene", s) => {
+                let allowed = format!("{} or row,col,dir", SCENES.join(", "));
+                return Err(refuse("scene", &allowed, s.unwrap_or("")));
+            }
+            (_, None) => None,
+            (m, Some(_)) => {
+                return Err(ConfigError::new(
+                    "scene",
+                    format!("scene is for scene mode only, not {m}"),
+                ));
+            }
         };
         let role_names: Vec<&str> = Role::ALL.iter().map(|r| r.name()).collect();
         let role = match &self.role {
@@ -345,6 +409,9 @@ impl Config {
             log: text(&self.log),
             protocol: self.protocol,
             resume: resume.clone(),
+            palette: Some(palette.clone()),
+            tutorial: Some(tutorial),
+            scene: scene.clone(),
         };
         let params = Params {
             mode,
@@ -375,6 +442,9 @@ impl Config {
             },
             server: self.server.clone(),
             resume,
+            palette,
+            tutorial,
+            scene,
         };
         Ok((resolved, params))
     }
@@ -412,6 +482,58 @@ mod tests {
         assert_eq!(p2, p);
         let json = serde_json::to_string(&c).unwrap();
         assert_eq!(config(&json).unwrap(), c);
+    }
+
+    #[test]
+    fn palette_and_tutorial() {
+        let (c, p) = config(r#"{"tutorial":true,"palette":"cb"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(
+            c.mission.as_deref(),
+            Some("training"),
+            "the tutorial's mission"
+        );
+        assert_eq!((p.palette.as_str(), p.tutorial), ("cb", true));
+        let (c, p) = config("{}").unwrap().resolve(1).unwrap();
+        assert_eq!(
+            (c.palette.as_deref(), c.tutorial),
+            (Some("standard"), Some(false))
+        );
+        assert!(!p.tutorial);
+        let e = refused(r#"{"palette":"pink"}"#);
+        assert_eq!(e.field, "palette");
+        assert!(e.message.contains("standard or cb"), "{}", e.message);
+        let e = refused(r#"{"mode":"watch","tutorial":true}"#);
+        assert_eq!(e.field, "tutorial");
+    }
+
+    #[test]
+    fn scenes() {
+        let (_, p) = config(r#"{"mode":"scene","scene":"door","mission":"training"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(p.scene.as_deref(), Some("door"));
+        let (_, p) = config(r#"{"mode":"scene","scene":"12, 7,3"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(p.scene.as_deref(), Some("12, 7,3"));
+        assert_eq!(parse_pose("12, 7,3"), Some((12, 7, 3)));
+        assert_eq!(parse_pose("1,2,4"), None);
+        assert_eq!(parse_pose("1,2"), None);
+        let e = refused(r#"{"mode":"scene","scene":"sofa"}"#);
+        assert_eq!(e.field, "scene");
+        assert!(
+            e.message
+                .contains("victim, rubble, door, zone, signal or row,col,dir"),
+            "{}",
+            e.message
+        );
+        assert_eq!(refused(r#"{"mode":"scene"}"#).field, "scene");
+        assert_eq!(refused(r#"{"scene":"door"}"#).field, "scene");
     }
 
     #[test]
@@ -519,7 +641,7 @@ mod tests {
             (
                 r#"{"mode":"duet"}"#,
                 "mode",
-                "mode must be solo, play, watch or graph, not \"duet\"",
+                "mode must be solo, play, watch, graph or scene, not \"duet\"",
             ),
             (
                 r#"{"role":"pilot"}"#,
@@ -618,6 +740,9 @@ mod tests {
             log: Some("x".into()),
             protocol: Some(1),
             resume: Some("x".into()),
+            palette: Some("x".into()),
+            tutorial: Some(true),
+            scene: Some("x".into()),
         };
         let v = serde_json::to_value(&all).unwrap();
         let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();

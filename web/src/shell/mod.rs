@@ -31,7 +31,7 @@ mod socket;
 
 pub use backoff::Backoff;
 pub use clock::{Clock, MAX_STEPS_PER_FRAME};
-pub use config::{Config, ConfigError, FIELDS, MODES, TEAMMATES};
+pub use config::{Config, ConfigError, FIELDS, MODES, SCENES, TEAMMATES, parse_pose};
 #[cfg(target_arch = "wasm32")]
 pub use control::{Control, State};
 pub use events::{EVENTS, Event, Summary, Tracker};

@@ -53,4 +53,10 @@ pub struct Params {
     /// Hosted play: the seat's resume token the embedding page was given
     /// (a study's server issues it), used instead of the stored one.
     pub resume: Option<String>,
+    /// The views' colours (`palette=standard|cb`).
+    pub palette: String,
+    /// Solo mode: the guided tutorial (`tutorial=on`).
+    pub tutorial: bool,
+    /// Scene mode: what the participant is put in front of (`scene=`).
+    pub scene: Option<String>,
 }
