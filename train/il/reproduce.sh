@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# Reproduces the grid experiments of docs/learning.md from scratch: 2000
+# expert trajectories per configuration from the planning agents (`usar
+# generate`, top-left region, the thesis's four configurations), behaviour
+# cloning, online RL with the same network, BC fine-tuned by online RL,
+# figures 5.4 and 5.5, and the export of the best policy to
+# static/models/teammate-grid-top-left.{onnx,json,golden.json}.
+# Seeds come from the OS entropy and are written into every run's
+# metrics.json and the dataset's manifest.
+#
+#   bash train/il/reproduce.sh                   # from the repository root
+#
+# Environment: EPISODES (expert episodes per configuration, default 2000),
+# BC (behaviour-cloning updates of 200 samples, default 300), RL (joint env
+# steps of online RL and of fine-tuning, default 5000), VENV,
+# CARGO_TARGET_DIR, USAR (the CLI; built when missing), DATA (datasets,
+# default ~/.cache/usar/learn/il-data; not committed), EXPORT (skip to
+# leave static/models alone).
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+cd "$ROOT"
+EPISODES=${EPISODES:-2000}
+BC=${BC:-300}
+RL=${RL:-5000}
+VENV=${VENV:-$HOME/.cache/usar/venv-train}
+export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
+USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
+DATA=${DATA:-$HOME/.cache/usar/learn/il-data}
+EXPORT=${EXPORT:-run}
+CONFIGS="fixed-hard fixed-soft victims all"
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+
+source "$ROOT/train/common.sh"
+stamp() { stamp_as il "$*"; }
+ensure_venv "torch, onnx, onnxruntime"
+if ! "$PY" -c "import pettingzoo" 2>/dev/null; then
+    "$VENV/bin/pip" install -q -r train/marl/requirements.txt
+fi
+if ! "$PY" -c "import usar" 2>/dev/null; then
+    (cd python && VIRTUAL_ENV=$VENV CARGO_TARGET_DIR=$HOME/.cache/usar/target-py "$VENV/bin/maturin" develop --release -q)
+fi
+lap python
+
+if [ ! -x "$USAR" ]; then
+    stamp "building the CLI (cargo build --release -p usar)"
+    cargo build --release -q -p usar
+fi
+lap build
+
+cd "$ROOT/train"
+mkdir -p il/runs il/results
+for c in $CONFIGS; do
+    stamp "expert data: $EPISODES episodes of $c (usar generate)"
+    nice -n 15 "$PY" -m il.data --usar "$USAR" --config "$c" --episodes "$EPISODES" --out "$DATA"
+done
+lap data
+
+for c in $CONFIGS; do
+    stamp "behaviour cloning on $c: $BC updates"
+    nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 2)) --out il/runs/bc-$c | tail -1
+done
+lap bc
+
+for c in $CONFIGS; do
+    stamp "online RL and BC fine-tuning on $c: $RL joint steps each"
+    nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 2)) --out il/runs/rl-$c | tail -1
+    nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 2)) --init il/runs/bc-$c/model.pt \
+        --critic-warmup 10 --out il/runs/ft-$c | tail -1
+done
+lap rl
+
+stamp "figures"
+"$PY" -m il.plots --runs il/runs --data "$DATA" --results il/results --figures il/figures
+lap plots
+
+if [ "$EXPORT" != skip ]; then
+    # The policy with the highest final evaluation M1 over every run.
+    BEST=$("$PY" -c "
+import json, pathlib
+runs = [json.loads(p.read_text()) | {'dir': str(p.parent)} for p in pathlib.Path('il/runs').glob('*/metrics.json')]
+print(max(runs, key=lambda m: m['evals'][-1]['m1']['mean'])['dir'])")
+    stamp "export of $BEST to static/models/teammate-grid-top-left.*"
+    "$PY" -W ignore::DeprecationWarning -m il.export --run "$BEST" --name teammate-grid-top-left --out "$ROOT/static/models"
+fi
+lap export
+
+TOTAL=$(( $(date +%s) - START ))
+{
+    echo "{"
+    for k in python build data bc rl plots export; do echo "  \"${k}_done_at_s\": ${T[$k]},"; done
+    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"rl_steps\": $RL,"
+    echo "  \"finished\": \"$(date -u +%Y-%m-%dT%H:%M:%SZ)\", \"nproc\": $(nproc)"
+    echo "}"
+} > il/results/reproduce.json
+stamp "done in $TOTAL s (train/il/results/reproduce.json)"

@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# Reproduces the graph-MARL figures of docs/learning.md from scratch: the
+# thesis's graph-attention actor-critic, CommNet, G2ANet and the two
+# ablations on left, middle and right, the method on the full building,
+# QMix and VDN from BenchMARL, the greedy baseline, then the figures.
+# Seeds come from the OS entropy and are written into every run's
+# metrics.json and into results/marl-runs.json.
+#
+#   bash train/marl/reproduce.sh                 # from the repository root
+#
+# Environment: STEPS (joint env steps per run, default 20000), JOBS (runs
+# in parallel, default 2), VENV, CARGO_TARGET_DIR, USAR (the CLI, for the
+# greedy baseline; built when missing), QMIX (run: also QMix and VDN from BenchMARL,
+# about 15 frames/s here, so off by default; see docs/learning.md),
+# QMIX_FRAMES (frames per QMix/VDN run, default 6000).
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+cd "$ROOT"
+STEPS=${STEPS:-20000}
+JOBS=${JOBS:-2}
+VENV=${VENV:-$HOME/.cache/usar/venv-train}
+export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
+USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
+QMIX=${QMIX:-skip}
+QMIX_FRAMES=${QMIX_FRAMES:-6000}
+RUNS=$ROOT/train/marl/runs
+RESULTS=$ROOT/train/marl/results
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+
+source "$ROOT/train/common.sh"
+stamp() { stamp_as marl "$*"; }
+ensure_venv "torch, onnx, onnxruntime"
+# The learning pipelines' extra packages and the usar package itself (built
+# from python/ with maturin, release).
+if ! "$PY" -c "import torch_geometric, pettingzoo, benchmarl" 2>/dev/null; then
+    "$VENV/bin/pip" install -q -r train/marl/requirements.txt
+fi
+if ! "$PY" -c "import usar" 2>/dev/null; then
+    (cd python && VIRTUAL_ENV=$VENV CARGO_TARGET_DIR=$HOME/.cache/usar/target-py "$VENV/bin/maturin" develop --release -q)
+fi
+lap python
+
+mkdir -p "$RUNS" "$RESULTS"
+stamp "training: $STEPS joint steps per run, $JOBS at a time"
+{
+    for m in gat commnet g2anet gat-nocomm gat-onehot; do
+        for r in left middle right; do echo "$r $m"; done
+    done
+    echo "full gat"
+} | (cd train && xargs -P "$JOBS" -L 1 bash -c \
+    'nice -n 15 "$0" -W ignore -m marl.train --region "$1" --method "$2" --steps '"$STEPS"' --eval-every $(('"$STEPS"' / 4)) --out marl/runs/"$1"-"$2" > marl/runs/"$1"-"$2".log 2>&1 && tail -1 marl/runs/"$1"-"$2".log' "$PY")
+lap train
+
+if [ "$QMIX" != skip ]; then
+    stamp "QMix and VDN (BenchMARL) on the PettingZoo GraphEnv, $QMIX_FRAMES frames each"
+    for algo in qmix vdn; do
+        for r in left middle right; do echo "$r $algo"; done
+    done | (cd train && xargs -P "$JOBS" -L 1 bash -c \
+        'nice -n 15 "$0" -W ignore -m marl.qmix --region "$1" --algorithm "$2" --frames '"$QMIX_FRAMES"' --out marl/runs/"$1"-"$2" > marl/runs/"$1"-"$2".log 2>&1; tail -1 marl/runs/"$1"-"$2".log' "$PY")
+fi
+lap qmix
+
+if [ ! -x "$USAR" ]; then
+    stamp "building the CLI (cargo build --release -p usar)"
+    cargo build --release -q -p usar
+fi
+stamp "greedy and random baselines (usar graph baselines, 100 episodes)"
+BSEED=$("$PY" -c "import secrets; print(secrets.randbits(62))")
+"$USAR" graph baselines --episodes 100 --seed "$BSEED" --json > "$RESULTS/baselines.json"
+lap baselines
+
+stamp "figures"
+(cd train && "$PY" -m marl.plots --runs marl/runs --results marl/results --figures marl/figures)
+lap plots
+
+TOTAL=$(( $(date +%s) - START ))
+{
+    echo "{"
+    for k in python train qmix baselines plots; do echo "  \"${k}_done_at_s\": ${T[$k]},"; done
+    echo "  \"total_s\": $TOTAL, \"steps_per_run\": $STEPS, \"qmix_frames\": $QMIX_FRAMES, \"jobs\": $JOBS,"
+    echo "  \"finished\": \"$(date -u +%Y-%m-%dT%H:%M:%SZ)\", \"nproc\": $(nproc)"
+    echo "}"
+} > "$RESULTS/reproduce.json"
+stamp "done in $TOTAL s (train/marl/results/reproduce.json)"
