@@ -79,7 +79,10 @@ def main(argv=None) -> None:
     np.savez_compressed(
         out / f"{a.config}.npz",
         seeds=np.array(seeds, np.uint64),
-        actions=np.stack(actions).astype(np.uint8),
+        # Padded to the longest episode (an episode can end early when every
+        # victim is out); the replay stops at the episode's end.
+        actions=np.stack([np.pad(a, ((0, max(map(len, actions)) - len(a)), (0, 0))) for a in actions]).astype(np.uint8),
+        lengths=np.array([len(a) for a in actions], np.int32),
         scores=np.array(scores, np.int32),
         **{f"expert_{k}": np.array([r[k] for r in rows], np.float32) for k in rows[0]},
     )

@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 from .common import CONFIGS, METRICS, bootstrap_ci  # noqa: E402
 
 NAMES = {"fixed-hard": "fixed, hard", "fixed-soft": "fixed, soft", "victims": "victims randomized", "all": "all randomized"}
-KIND = {"rl": "online RL", "bc": "imitation (BC)", "bc-long": "BC, 4x the updates", "ft": "BC (4x) + online RL fine-tuning"}
+KIND = {"rl": "online RL", "bc": "imitation (BC)", "bc-long": "BC, longer", "ft": "BC + online RL fine-tuning"}
 COLOR = {"rl": "C0", "bc": "C3", "bc-long": "C1", "ft": "C2", "expert": "0.5"}
 
 
@@ -95,7 +95,8 @@ def main(argv=None) -> None:
         ax.set_title(k.replace("_", " "))
         ax.grid(alpha=0.3, axis="y")
     axes[0].legend(fontsize=7)
-    fig.suptitle("Figure 5.5: end of training, per configuration (10 eval episodes; experts: their 2000 dataset episodes)", fontsize=10)
+    n_exp = max((e["episodes"] for e in experts.values() if e), default=0)
+    fig.suptitle(f"Figure 5.5: end of training, per configuration (10 eval episodes; experts: their {n_exp} dataset episodes)", fontsize=10)
     fig.tight_layout()
     fig.savefig(a.figures / "fig5.5-rl-vs-il.png", dpi=90)
     plt.close(fig)
@@ -111,7 +112,7 @@ def main(argv=None) -> None:
         row["expert"] = experts[c]
         table.append(row)
     (a.results / "il-results.json").write_text(json.dumps(table, indent=1))
-    lines = ["| configuration | expert M1 (2000 ep.) | online RL M1 | BC M1 | BC 4x M1 | BC 4x + RL M1 | BC val. accuracy (4x) |", "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| configuration | expert M1 (dataset) | online RL M1 | BC M1 | BC longer M1 | BC + RL M1 | BC val. accuracy |", "|---|---:|---:|---:|---:|---:|---:|"]
     fmt = lambda s: f"{s['mean']:.1f} [{s['lo']:.1f}, {s['hi']:.1f}]" if s else "–"  # noqa: E731
     for r in table:
         g = lambda k: r[k]["final"]["m1"] if k in r else None  # noqa: E731

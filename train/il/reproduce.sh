@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Reproduces the grid experiments of docs/learning.md from scratch: 2000
-# expert trajectories per configuration from the planning agents (`usar
+# Reproduces the grid experiments of docs/learning.md from scratch: expert
+# trajectories per configuration from the planning agents (`usar
 # generate`, top-left region, the thesis's four configurations), behaviour
 # cloning, online RL with the same network, BC fine-tuned by online RL,
 # figures 5.4 and 5.5, and the export of the best policy to
@@ -10,24 +10,27 @@
 #
 #   bash train/il/reproduce.sh                   # from the repository root
 #
-# Environment: EPISODES (expert episodes per configuration, default 2000),
-# BC (behaviour-cloning updates of 200 samples, default 300), RL (joint env
-# steps of online RL and of fine-tuning, default 5000), VENV,
+# Environment: EPISODES (expert episodes per configuration, default 500;
+# the thesis used 2000), BC (behaviour-cloning updates of 200 samples,
+# default 300), RL (joint env steps of online RL and of fine-tuning, default
+# 5000), JOBS (configurations in parallel, default 2), VENV,
 # CARGO_TARGET_DIR, USAR (the CLI; built when missing), DATA (datasets,
-# default ~/.cache/usar/learn/il-data; not committed), EXPORT (skip to
-# leave static/models alone).
+# default ~/.cache/usar/learn/il-data; not committed), EXPORT (run: also
+# export the best policy to static/models; default skip, the shipping of a
+# learned teammate is not done yet).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
-EPISODES=${EPISODES:-2000}
+EPISODES=${EPISODES:-500}
 BC=${BC:-300}
 RL=${RL:-5000}
+JOBS=${JOBS:-2}
 VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
 DATA=${DATA:-$HOME/.cache/usar/learn/il-data}
-EXPORT=${EXPORT:-run}
+EXPORT=${EXPORT:-skip}
 CONFIGS="fixed-hard fixed-soft victims all"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 
@@ -49,25 +52,31 @@ fi
 lap build
 
 cd "$ROOT/train"
-mkdir -p il/runs il/results
-for c in $CONFIGS; do
-    stamp "expert data: $EPISODES episodes of $c (usar generate)"
-    nice -n 15 "$PY" -m il.data --usar "$USAR" --config "$c" --episodes "$EPISODES" --out "$DATA"
-done
+mkdir -p il/runs il/results "$DATA"
+# One lane per configuration, JOBS at a time: expert data, behaviour cloning,
+# online RL from scratch, then BC fine-tuned by online RL (B.4).
+export PY USAR DATA EPISODES BC RL
+lane() {
+    c=$1
+    log=il/runs/$c.log
+    {
+        echo "[$c] expert data: $EPISODES episodes (usar generate)"
+        nice -n 15 "$PY" -m il.data --usar "$USAR" --config "$c" --episodes "$EPISODES" --out "$DATA"
+        echo "[$c] behaviour cloning: $BC updates"
+        nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 3)) --out il/runs/bc-$c
+        echo "[$c] online RL: $RL joint steps"
+        nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 4)) --out il/runs/rl-$c
+        echo "[$c] BC + online RL fine-tuning: $RL joint steps"
+        nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 4)) --init il/runs/bc-$c/model.pt \
+            --critic-warmup 10 --out il/runs/ft-$c
+    } > "$log" 2>&1
+    grep "done:" "$log"
+}
+export -f lane
+stamp "four configurations, $JOBS at a time: $EPISODES expert episodes, $BC BC updates, $RL RL joint steps each"
+echo $CONFIGS | tr ' ' '\n' | xargs -P "$JOBS" -I{} bash -c 'lane {}'
 lap data
-
-for c in $CONFIGS; do
-    stamp "behaviour cloning on $c: $BC updates"
-    nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 2)) --out il/runs/bc-$c | tail -1
-done
 lap bc
-
-for c in $CONFIGS; do
-    stamp "online RL and BC fine-tuning on $c: $RL joint steps each"
-    nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 2)) --out il/runs/rl-$c | tail -1
-    nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 2)) --init il/runs/bc-$c/model.pt \
-        --critic-warmup 10 --out il/runs/ft-$c | tail -1
-done
 lap rl
 
 stamp "figures"

@@ -9,7 +9,9 @@ the action mask m (G + 5). The network, shared by every agent:
    agent max-pooled into one graph observation; ``comm`` of ``none``,
    ``commnet`` or ``g2anet`` keeps each agent's own o_g here;
 2. two GAT layers over the room graph (torch-geometric ``GATConv``, 1 head,
-   LeakyReLU 0.2, 14 -> 14 channels, self-loops), eq. 4.3-4.5;
+   LeakyReLU 0.2, 14 -> 14 channels, self-loops, ELU between the layers),
+   eq. 4.3-4.5; with max-pooling every agent of an environment holds the
+   same graph, so the layers and the graph MLP run once per environment;
 3. three feature MLPs of two 256-wide layers: over the flattened graph
    features, over the agent features, and over the index, which is the action
    mask (``index="mask"``, the thesis's) or a one-hot agent id

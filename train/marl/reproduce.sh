@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # Reproduces the graph-MARL figures of docs/learning.md from scratch: the
 # thesis's graph-attention actor-critic, CommNet, G2ANet and the two
-# ablations on left, middle and right, the method on the full building,
-# QMix and VDN from BenchMARL, the greedy baseline, then the figures.
+# ablations on left, middle and right, optionally the method on the full
+# building and QMix and VDN from BenchMARL, the greedy and random
+# baselines, then the figures.
 # Seeds come from the OS entropy and are written into every run's
 # metrics.json and into results/marl-runs.json.
 #
 #   bash train/marl/reproduce.sh                 # from the repository root
 #
-# Environment: STEPS (joint env steps per run, default 20000), JOBS (runs
-# in parallel, default 2), VENV, CARGO_TARGET_DIR, USAR (the CLI, for the
+# Environment: STEPS (joint env steps of the gat and gat-nocomm runs,
+# default 25000), STEPS_OTHERS (of gat-onehot, CommNet and G2ANet, default
+# 15000), EVAL_EVERY (default 5000), FULL (run: also the method on the
+# full 79-node building, STEPS steps), JOBS (runs in parallel, default 3), VENV, CARGO_TARGET_DIR, USAR (the CLI, for the
 # greedy baseline; built when missing), QMIX (run: also QMix and VDN from BenchMARL,
 # about 15 frames/s here, so off by default; see docs/learning.md),
 # QMIX_FRAMES (frames per QMix/VDN run, default 6000).
@@ -17,8 +20,11 @@ set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
-STEPS=${STEPS:-20000}
-JOBS=${JOBS:-2}
+STEPS=${STEPS:-25000}
+STEPS_OTHERS=${STEPS_OTHERS:-15000}
+EVAL_EVERY=${EVAL_EVERY:-5000}
+FULL=${FULL:-skip}
+JOBS=${JOBS:-3}
 VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
@@ -42,14 +48,17 @@ fi
 lap python
 
 mkdir -p "$RUNS" "$RESULTS"
-stamp "training: $STEPS joint steps per run, $JOBS at a time"
+stamp "training: $STEPS joint steps (gat, gat-nocomm), $STEPS_OTHERS (gat-onehot, commnet, g2anet), $JOBS at a time"
 {
-    for m in gat commnet g2anet gat-nocomm gat-onehot; do
-        for r in left middle right; do echo "$r $m"; done
+    for m in gat gat-nocomm; do
+        for r in left middle right; do echo "$r $m $STEPS"; done
     done
-    echo "full gat"
+    for m in gat-onehot commnet g2anet; do
+        for r in left middle right; do echo "$r $m $STEPS_OTHERS"; done
+    done
+    if [ "$FULL" != skip ]; then echo "full gat $STEPS"; fi
 } | (cd train && xargs -P "$JOBS" -L 1 bash -c \
-    'nice -n 15 "$0" -W ignore -m marl.train --region "$1" --method "$2" --steps '"$STEPS"' --eval-every $(('"$STEPS"' / 4)) --out marl/runs/"$1"-"$2" > marl/runs/"$1"-"$2".log 2>&1 && tail -1 marl/runs/"$1"-"$2".log' "$PY")
+    'nice -n 15 "$0" -W ignore -m marl.train --region "$1" --method "$2" --steps "$3" --eval-every '"$EVAL_EVERY"' --out marl/runs/"$1"-"$2" > marl/runs/"$1"-"$2".log 2>&1 && tail -1 marl/runs/"$1"-"$2".log' "$PY")
 lap train
 
 if [ "$QMIX" != skip ]; then
