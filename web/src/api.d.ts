@@ -65,10 +65,11 @@ export interface MissionConfig {
   tutorial?: boolean;
   /** Scene mode (the view's tests and documentation pictures): seat 0 put
    * in front of the mission's first `victim`, `rubble`, `door` or `zone`,
+   * or of the teammate in seat 1 (`teammate`),
    * one step before a `signal` plate that reports a victim, or at
    * `"row,col,dir"` (dir 0 north … 3 west); planning is skipped, the
    * teammates stand still and each game key steps the simulator once. */
-  scene?: "victim" | "rubble" | "door" | "zone" | "signal" | string;
+  scene?: "victim" | "rubble" | "door" | "zone" | "teammate" | "signal" | string;
 }
 
 /** Where a mission is in its life (`Mission.state`). */

@@ -162,6 +162,14 @@ impl Participant {
         });
     }
 
+    /// Shares the sound and the map's zoom of `old` (whose input handlers
+    /// [`Participant::install_input`] installed), for a new view of the
+    /// same page.
+    pub fn adopt_input(&mut self, old: &Participant) {
+        self.beeper = old.beeper.clone();
+        self.zoom = old.zoom.clone();
+    }
+
     /// Takes in the next frame (memory of what is seen, the pose).
     pub fn observe(&mut self, f: &PlayerFrame) {
         self.mem.update(f);

@@ -1,6 +1,6 @@
 //! Scripted scenes (scene mode, `mode=scene&scene=…`): a known mission,
-//! seed and pose in front of a victim, rubble, a door, a zone, or one step
-//! before a signal plate, for the view's screenshot tests and the
+//! seed and pose in front of a victim, rubble, a door, a zone, a teammate,
+//! or one step before a signal plate, for the view's screenshot tests and the
 //! documentation's pictures.
 //!
 //! Staging is a trusted side (it holds the whole `GridSim`, as the
@@ -46,6 +46,7 @@ fn is_kind(sim: &GridSim, kind: &str, cell: CellIdx) -> bool {
         "rubble" => sim.rubble()[cell as usize] > 0,
         "door" => sim.building().cell(cell) == Cell::Door && sim.enterable(cell),
         "zone" => sim.zone_type(cell).is_some() && sim.victim_at(cell).is_none(),
+        "teammate" => sim.agent_at(cell) == Some(1),
         "signal" => reports_a_victim(sim, cell),
         _ => false,
     }
@@ -146,6 +147,10 @@ mod tests {
             let t = target::target(&f, s.building(), &Rules::default());
             assert_eq!(t.object, kind, "{kind}: {}", t.text());
         }
+        let mut s = sim("training", Role::Medic);
+        let (cell, dir) = stage(&mut s, "teammate").unwrap();
+        let front = target::facing(s.building(), cell, dir as u8).unwrap();
+        assert_eq!(s.agent_at(front), Some(1));
     }
 
     #[test]

@@ -124,7 +124,7 @@ impl Tutorial {
                 "Find a victim: explore the rooms until you see a person lying on the floor.".to_string()
             }
             Step::RoleAction => match self.role {
-                Role::Medic => "Stand in front of a victim and press Space to stabilize it (a critical one, pink, needs a teammate within 2 m). The line at the bottom says what Space will do.".to_string(),
+                Role::Medic => "Stand in front of a victim and press Space to stabilize it (a critical one, type C, needs a teammate within 2 m). The line at the bottom says what Space will do.".to_string(),
                 Role::Engineer => "Stand in front of rubble (grey blocks) and press Space to clear it, one block a press.".to_string(),
                 Role::Transporter => "Walk over a purple signal plate at a door to hear whether victims are in the room (one beep regular, two critical), or pick up a stabilized victim with E.".to_string(),
             },

@@ -23,6 +23,7 @@ use crate::gfx::Gfx;
 use crate::lobby;
 use crate::participant::{self, Participant};
 use crate::remote::{Inputs, Join, Refusal, Remote, Then, Update};
+use crate::scene::Palette;
 use crate::shell::{self, Control, Page, Params, Socket, SocketEvent};
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -51,6 +52,8 @@ struct Play {
     /// The participant's screen, once the server named the mission.
     view: Option<Participant>,
     view_mission: String,
+    /// The views' colours (`palette`).
+    palette: Palette,
     gfx: Gfx,
     /// Why the page no longer reconnects (the end, a final refusal, leaving).
     stopped: Option<String>,
@@ -163,7 +166,15 @@ impl Play {
                     match Catalog::shared().plan(&w.mission, &region) {
                         Ok(plan) => {
                             dom::set_text(MISSION, &plan.mission_name);
-                            self.view = Some(Participant::new(plan.building, self.remote.roles()));
+                            let mut view = Participant::new(plan.building, self.remote.roles());
+                            view.set_palette(self.palette);
+                            // Sound, map zoom and key help are installed
+                            // once; a new mission's view takes them over.
+                            match self.view.take() {
+                                Some(old) => view.adopt_input(&old),
+                                None => view.install_input(),
+                            }
+                            self.view = Some(view);
                             self.view_mission = w.mission.clone();
                         }
                         Err(e) => {
@@ -530,6 +541,7 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Play>>, String>
         inputs: Inputs::default(),
         view: None,
         view_mission: String::new(),
+        palette: Palette::parse(&p.palette).unwrap_or_default(),
         gfx,
         stopped: None,
         refused: None,

@@ -1,4 +1,4 @@
-//! Scene mode (`mode=scene&scene=victim|rubble|door|zone|signal|row,col,dir`):
+//! Scene mode (`mode=scene&scene=victim|rubble|door|zone|teammate|signal|row,col,dir`):
 //! a scripted first-person scene for the view's screenshot tests and the
 //! documentation's pictures. The mission (planning skipped) is staged with
 //! the participant in seat 0 in front of the thing asked for
@@ -53,7 +53,9 @@ impl Scene {
         let (dr, dc) = f.dir.delta();
         let (rx, rz) = (-dr as f32, dc as f32);
         let (fx, fz) = (dc as f32, dr as f32);
-        let front_p = [x, 0.15, z];
+        // A teammate's torso; else low, on what lies on the floor.
+        let teammate = self.sim.agent_at(front).is_some();
+        let front_p = [x, if teammate { 1.1 } else { 0.15 }, z];
         let floor_p = [x + 0.33 * rx - 0.3 * fx, 0.0, z + 0.33 * rz - 0.3 * fz];
         let fmt =
             |p: Option<(f32, f32)>| p.map_or(String::new(), |(x, y)| format!("{x:.0},{y:.0}"));

@@ -19,7 +19,7 @@ use usar_core::trial::Seat;
 pub const MODES: [&str; 5] = ["solo", "play", "watch", "graph", "scene"];
 /// The scripted scenes of scene mode: the participant put in front of the
 /// first such thing of the mission (or at `row,col,dir`).
-pub const SCENES: [&str; 5] = ["victim", "rubble", "door", "zone", "signal"];
+pub const SCENES: [&str; 6] = ["victim", "rubble", "door", "zone", "teammate", "signal"];
 /// Who plays the seats the participant does not (solo mode).
 pub const TEAMMATES: [&str; 2] = ["agents", "random"];
 /// The fastest a page's clock runs (× real time).
@@ -107,8 +107,9 @@ pub struct Config {
     pub tutorial: Option<bool>,
     /// Scene mode (tests and screenshots): where the participant stands, in
     /// front of the first `victim`, `rubble`, `door` or `zone` of the
-    /// mission, one step before a `signal` plate that reports a victim, or
-    /// at `row,col,dir` (dir 0 north … 3 west). The scene steps once per key.
+    /// mission, or of the teammate in seat 1 (`teammate`); one step before
+    /// a `signal` plate that reports a victim; or at `row,col,dir` (dir 0
+    /// north … 3 west). The scene steps once per key.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scene: Option<String>,
 }
@@ -528,7 +529,7 @@ mod tests {
         assert_eq!(e.field, "scene");
         assert!(
             e.message
-                .contains("victim, rubble, door, zone, signal or row,col,dir"),
+                .contains("victim, rubble, door, zone, teammate, signal or row,col,dir"),
             "{}",
             e.message
         );
