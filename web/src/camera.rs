@@ -100,13 +100,16 @@ pub fn look_view(eye: [f32; 3], yaw: f32, pitch: f32) -> Mat4 {
     ]
 }
 
-/// Vertical field of view of the first-person camera (radians): a game's
-/// usual, wide enough to see the cell in front on the floor.
-pub const VFOV: f32 = 1.05;
-/// How far the first-person camera looks down (radians).
-pub const PITCH: f32 = 0.26;
+/// Vertical field of view of the first-person camera (radians, 69°): a
+/// game's usual, wide enough to see the cell in front on the floor.
+pub const VFOV: f32 = 1.2;
+/// How far the first-person camera looks down (radians, 21°): what lies on
+/// the cell in front is drawn a fifth of the way up the view, above the
+/// target line, and 14° above the horizontal are still in the picture.
+pub const PITCH: f32 = 0.36;
 /// How far behind the cell centre the eye sits (m), so the cell in front is
-/// in the picture.
+/// in the picture; at most 0.45, so the near plane (0.05 m) stays inside the
+/// participant's own cell even with a wall behind.
 pub const EYE_BACK: f32 = 0.45;
 
 /// The horizontal field of view of the first-person camera for a viewport

@@ -148,8 +148,11 @@ impl Participant {
             },
         );
         use wasm_bindgen::JsCast;
-        let _ =
-            dom::window().add_event_listener_with_callback("wheel", cb.as_ref().unchecked_ref());
+        // On the game's element, not the window: a wheel listener on the
+        // window is passive, and could not keep the page from scrolling.
+        if let Some(game) = dom::el(GAME) {
+            let _ = game.add_event_listener_with_callback("wheel", cb.as_ref().unchecked_ref());
+        }
         cb.forget();
         dom::on(HELP_TOGGLE, "click", |_| toggle_help());
         dom::on_keydown(&dom::window(), |ev| {

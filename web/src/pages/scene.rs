@@ -53,9 +53,16 @@ impl Scene {
         let (dr, dc) = f.dir.delta();
         let (rx, rz) = (-dr as f32, dc as f32);
         let (fx, fz) = (dc as f32, dr as f32);
-        // A teammate's torso; else low, on what lies on the floor.
-        let teammate = self.sim.agent_at(front).is_some();
-        let front_p = [x, if teammate { 1.1 } else { 0.15 }, z];
+        // A teammate's torso, a doorway's threshold, else low on what lies
+        // on the floor.
+        let y = if self.sim.agent_at(front).is_some() {
+            1.1
+        } else if self.sim.building().cell(front) == usar_core::map::Cell::Door {
+            0.0
+        } else {
+            0.15
+        };
+        let front_p = [x, y, z];
         let floor_p = [x + 0.33 * rx - 0.3 * fx, 0.0, z + 0.33 * rz - 0.3 * fz];
         let fmt =
             |p: Option<(f32, f32)>| p.map_or(String::new(), |(x, y)| format!("{x:.0},{y:.0}"));
