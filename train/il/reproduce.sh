@@ -10,10 +10,10 @@
 #
 #   bash train/il/reproduce.sh                   # from the repository root
 #
-# Environment: EPISODES (expert episodes per configuration, default 500;
+# Environment: EPISODES (expert episodes per configuration, default 150;
 # the thesis used 2000), BC (behaviour-cloning updates of 200 samples,
-# default 300), RL (joint env steps of online RL and of fine-tuning, default
-# 5000), JOBS (configurations in parallel, default 2), VENV,
+# default 150), RL (joint env steps of online RL, default 10000), FT (of
+# the BC policy's fine-tuning by online RL, default 2500), JOBS (configurations in parallel, default 4), VENV,
 # CARGO_TARGET_DIR, USAR (the CLI; built when missing), DATA (datasets,
 # default ~/.cache/usar/learn/il-data; not committed), EXPORT (run: also
 # export the best policy to static/models; default skip, the shipping of a
@@ -22,10 +22,11 @@ set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
-EPISODES=${EPISODES:-500}
-BC=${BC:-300}
-RL=${RL:-5000}
-JOBS=${JOBS:-2}
+EPISODES=${EPISODES:-150}
+BC=${BC:-150}
+RL=${RL:-10000}
+FT=${FT:-2500}
+JOBS=${JOBS:-4}
 VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
@@ -55,7 +56,7 @@ cd "$ROOT/train"
 mkdir -p il/runs il/results "$DATA"
 # One lane per configuration, JOBS at a time: expert data, behaviour cloning,
 # online RL from scratch, then BC fine-tuned by online RL (B.4).
-export PY USAR DATA EPISODES BC RL
+export PY USAR DATA EPISODES BC RL FT
 lane() {
     c=$1
     log=il/runs/$c.log
@@ -66,8 +67,8 @@ lane() {
         nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 3)) --out il/runs/bc-$c
         echo "[$c] online RL: $RL joint steps"
         nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 4)) --out il/runs/rl-$c
-        echo "[$c] BC + online RL fine-tuning: $RL joint steps"
-        nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 4)) --init il/runs/bc-$c/model.pt \
+        echo "[$c] BC + online RL fine-tuning: $FT joint steps"
+        nice -n 15 "$PY" -m il.rl --config "$c" --steps "$FT" --eval-every $((FT / 4)) --init il/runs/bc-$c/model.pt \
             --critic-warmup 10 --out il/runs/ft-$c
     } > "$log" 2>&1
     grep "done:" "$log"
@@ -98,7 +99,7 @@ TOTAL=$(( $(date +%s) - START ))
 {
     echo "{"
     for k in python build data bc rl plots export; do echo "  \"${k}_done_at_s\": ${T[$k]},"; done
-    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"rl_steps\": $RL,"
+    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"rl_steps\": $RL, \"ft_steps\": $FT,"
     echo "  \"finished\": \"$(date -u +%Y-%m-%dT%H:%M:%SZ)\", \"nproc\": $(nproc)"
     echo "}"
 } > il/results/reproduce.json

@@ -143,6 +143,31 @@ def main(argv=None) -> None:
         l = x["m1_last"]
         lines.append(f"| {x['region']} | {x['method']} | {x['steps']} | {x['wall_s']:.0f} | {x['m1_first']['mean']:.0f} | "
                      f"{l['mean']:.0f} [{l['lo']:.0f}, {l['hi']:.0f}] | {x['seed']} |")
+    # Every method at the same budget: the largest step count every run of
+    # the region reached (runs have evaluation points every EVAL_EVERY steps).
+    meths = [m for m in LABELS if any((r, m) in runs for r in REGIONS)]
+    lines.append("")
+    lines.append("M1 at the budget every method reached, per region (mean [95% CI], 10 episodes):")
+    lines.append("")
+    lines.append("| region | steps | " + " | ".join(meths) + " | greedy | random |")
+    lines.append("|---|---:|" + "---:|" * (len(meths) + 2))
+    compare = []
+    for r in REGIONS:
+        have = [runs[(r, m)] for m in meths if (r, m) in runs]
+        if not have:
+            continue
+        common = min(m["evals"][-1]["steps"] for m in have)
+        row = {"region": r, "steps": common}
+        cells = []
+        for m in meths:
+            e = next((e for e in runs[(r, m)]["evals"] if e["steps"] == common), None) if (r, m) in runs else None
+            row[m] = e["m1"] if e else None
+            cells.append(f"{e['m1']['mean']:.0f} [{e['m1']['lo']:.0f}, {e['m1']['hi']:.0f}]" if e else "–")
+        base = {pol: v for pol, v in greedy(baselines, r)}
+        row.update({k: base.get(k) for k in ("greedy", "random")})
+        compare.append(row)
+        lines.append(f"| {r} | {common} | " + " | ".join(cells) + f" | {base.get('greedy', '–')} | {base.get('random', '–')} |")
+    (a.results / "marl-compare.json").write_text(json.dumps(compare, indent=1))
     (a.results / "marl-runs.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
