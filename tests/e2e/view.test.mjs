@@ -249,15 +249,17 @@ test('solo: the HUD, key help, and the guided tutorial advancing', async () => {
   const href = await start.locator('#tutorial-link a').getAttribute('href');
   assert.match(href, /mode=solo&mission=training&tutorial=on/);
   await start.close();
-  const page = await openPage(`index.html${href}&role=medic&speed=40`, errors);
-  await phaseIs(page, 'planning');
+  // No model loads (forecast off, rules-only advisor): the test is about the tutorial and the HUD.
+  const page = await openPage(`index.html${href}&role=medic&speed=40&forecast=off&advisor=rules`, errors);
+  // The training mission has no planning stage.
+  await page.waitForFunction(() => document.querySelector('#perf')?.dataset.firstFrameMs, null, { timeout: 30000 });
   assert.equal(await page.locator('#tutorial').isVisible(), true);
   assert.equal(await attr(page, '#tutorial', 'data-step'), 'move');
   assert.match(await page.locator('#tutorial-text').textContent(), /^1\/6: Walk forward/);
   assert.equal(await attr(page, '#role-card', 'data-role'), 'medic');
   assert.match(await page.locator('#role-card').textContent(), /^You are the medic: stabilizes victims/);
   assert.match(await page.locator('#evacuated').textContent(), /^A 0\/\d+ · B 0\/\d+ · C 0\/\d+$/);
-  assert.match(await page.locator('#status').textContent(), /^planning \d+:\d\d/);
+  assert.match(await page.locator('#status').textContent(), /^(planning|mission) \d+:\d\d/);
   assert.ok(await targetText(page), 'no target line');
   // Key help: H opens the fuller list, H again closes it.
   assert.equal(await page.locator('#keys li.more').first().isVisible(), false);

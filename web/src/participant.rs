@@ -550,12 +550,14 @@ impl Participant {
             if e[AGENT] == 0 || cell == f.cell {
                 continue;
             }
-            if let Some((x, y)) = at(cell, 2.0)
+            // Above the head; kept inside the view's top edge when the
+            // teammate is close.
+            if let Some((x, y)) = at(cell, 1.95)
                 && x > vp.0
                 && x < cw
-                && y > 0.0
                 && y < ch
             {
+                let y = y.max(22.0);
                 let role = Role::ALL
                     .get(e[AGENT] as usize - 1)
                     .map_or("?", |r| r.name());
