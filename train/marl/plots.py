@@ -135,7 +135,7 @@ def main(argv=None) -> None:
         last, first = m["evals"][-1], m["evals"][0]
         best = max(m["evals"], key=lambda e: e["m1"]["mean"])
         rows.append({"region": r, "method": meth, "seed": m["seed"], "eval_seed": m.get("eval_seed"), "steps": m["steps"],
-                     "wall_s": m["wall_s"], "m1_first": first["m1"], "m1_last": last["m1"], "m1_best": best["m1"],
+                     "wall_s": m["wall_s"] - m.get("paused_s", 0), "paused_s": m.get("paused_s", 0), "m1_first": first["m1"], "m1_last": last["m1"], "m1_best": best["m1"],
                      "best_at": best["steps"], "curve": [(e["steps"], round(e["m1"]["mean"], 1)) for e in m["evals"]]})
     (a.results / "marl-runs.json").write_text(json.dumps(rows, indent=1))
     lines = ["| region | method | steps | wall s | M1 at 0 | M1 at end [95% CI] | seed |", "|---|---|---:|---:|---:|---:|---|"]
