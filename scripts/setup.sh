@@ -21,6 +21,8 @@ log() { echo "setup: $*"; }
 t0=$SECONDS
 since() { echo "$((SECONDS - $1))s"; }
 
+# Debian's PostgreSQL server programs (the newest major version installed).
+pg_bin() { ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -1; }
 command -v cargo >/dev/null && command -v rustup >/dev/null || {
   log "cargo/rustup not found on PATH ($PATH): install Rust with rustup first"; exit 1; }
 
@@ -85,6 +87,17 @@ if $browser; then
       log "npm install in tests/"
       (cd tests && npm install --no-audit --no-fund)
     fi
+  fi
+  # The study tests run against Postgres as well as SQLite: Debian's
+  # PostgreSQL, whose cluster scripts/test.sh starts on loopback for them.
+  if [ -x "$(pg_bin)/initdb" ] && [ -x "$(pg_bin)/pg_ctl" ]; then
+    log "PostgreSQL present ($(pg_bin))"
+  else
+    log "installing postgresql"
+    s=$SECONDS
+    apt-get update -qq
+    apt-get install -y -qq postgresql >/dev/null
+    log "postgresql installed in $(since $s)"
   fi
   # jsPsych for the embedding examples (static/embed), pinned by its lockfile.
   if [ -d static/embed/node_modules/jspsych ]; then

@@ -17,7 +17,25 @@ cargo clippy -p usar-forecast --target wasm32-unknown-unknown -- -D warnings
 cargo fmt --manifest-path python/Cargo.toml -- --check
 CARGO_TARGET_DIR="${USAR_PY_TARGET:-$HOME/.cache/usar/target-py}" \
   cargo clippy --manifest-path python/Cargo.toml -- -D warnings
-step "cargo test --workspace"
+step "cargo test --workspace (the study tests on SQLite and on a throwaway PostgreSQL)"
+# A cluster of its own on a free loopback port, gone when the tests end;
+# USAR_TEST_POSTGRES names it (or an existing server, when already set).
+if [ -z "${USAR_TEST_POSTGRES:-}" ]; then
+  pg_bin=$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -1)
+  if [ -n "$pg_bin" ]; then
+    pgdir=$(mktemp -d /tmp/usar-pg.XXXXXX)
+    # initdb refuses to run as root: the cluster belongs to Debian's postgres user.
+    as_pg() { if [ "$(id -u)" = 0 ]; then runuser -u postgres -- "$@"; else "$@"; fi; }
+    [ "$(id -u)" = 0 ] && chown postgres "$pgdir"
+    as_pg "$pg_bin/initdb" -D "$pgdir/data" -U usar --auth=trust -E UTF8 >/dev/null
+    pgport=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+    as_pg "$pg_bin/pg_ctl" -D "$pgdir/data" -l "$pgdir/log" -w \
+      -o "-c listen_addresses=127.0.0.1 -p $pgport -k $pgdir -c fsync=off" start >/dev/null
+    trap 'as_pg "$pg_bin/pg_ctl" -D "$pgdir/data" -m immediate stop >/dev/null 2>&1; rm -rf "$pgdir"' EXIT
+    export USAR_TEST_POSTGRES="postgres://usar@127.0.0.1:$pgport/postgres"
+    echo "PostgreSQL on 127.0.0.1:$pgport"
+  fi
+fi
 cargo test --workspace
 step "Python package: maturin develop --release, pytest python/tests"
 # Built into the venv scripts/setup.sh made; the tests replay logs that the

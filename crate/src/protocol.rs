@@ -76,7 +76,25 @@ pub enum ClientMsg {
     Ping { nonce: u32, client_ms: u64 },
     /// The participant leaves for good (an AI teammate may take the seat).
     Leave,
+    /// How the page is doing, for the experimenter's console: the last
+    /// measured round trip (`rtt_ms`, from [`ClientMsg::Ping`]), how many
+    /// ticks the shown frame is behind the server (`behind`, from
+    /// [`ServerMsg::Pong`]) and whether the page is hidden now (another tab,
+    /// a minimized window: the page's `visibilitychange`). Sent after every
+    /// pong and on every visibility change; the server counts the changes
+    /// to hidden as focus losses.
+    Report {
+        #[serde(default)]
+        rtt_ms: Option<u32>,
+        #[serde(default)]
+        behind: Option<u32>,
+        hidden: bool,
+    },
 }
+
+/// The largest round trip or lag a [`ClientMsg::Report`] may claim (ten
+/// minutes, in ms or ticks); larger values are refused as malformed.
+pub const MAX_REPORTED: u32 = 600_000;
 
 /// What the first participant of an ad-hoc team may choose. Every field is
 /// public knowledge (the mission is named in the page's URL); a server may
@@ -257,6 +275,16 @@ impl ClientMsg {
             let chars = text.chars().count();
             if chars > MAX_CHAT_CHARS {
                 return Err(ProtocolError::ChatTooLong { chars });
+            }
+        }
+        if let ClientMsg::Report { rtt_ms, behind, .. } = &msg {
+            for (field, v) in [("rtt_ms", rtt_ms), ("behind", behind)] {
+                if v.is_some_and(|v| v > MAX_REPORTED) {
+                    return Err(ProtocolError::Json {
+                        path: field.to_string(),
+                        message: format!("at most {MAX_REPORTED}"),
+                    });
+                }
             }
         }
         Ok(msg)
@@ -509,6 +537,11 @@ mod tests {
                 client_ms: 123_456,
             },
             ClientMsg::Leave,
+            ClientMsg::Report {
+                rtt_ms: Some(42),
+                behind: Some(1),
+                hidden: false,
+            },
         ]
     }
 
@@ -779,6 +812,15 @@ mod tests {
             "é".repeat(MAX_CHAT_CHARS)
         );
         assert!(ClientMsg::decode(&ok).is_ok());
+        // A page's report: bounded numbers, no unknown fields.
+        let report = |rtt: u64| format!(r#"{{"type":"report","rtt_ms":{rtt},"hidden":true}}"#);
+        assert!(ClientMsg::decode(&report(u64::from(MAX_REPORTED))).is_ok());
+        let e = ClientMsg::decode(&report(u64::from(MAX_REPORTED) + 1)).unwrap_err();
+        assert_eq!(e.code(), ErrorCode::BadMessage);
+        assert!(e.to_string().contains("rtt_ms"), "{e}");
+        assert!(ClientMsg::decode(r#"{"type":"report","rtt_ms":-1,"hidden":false}"#).is_err());
+        assert!(ClientMsg::decode(r#"{"type":"report","rtt_ms":5}"#).is_err());
+        assert!(ClientMsg::decode(r#"{"type":"report","hidden":false,"x":1}"#).is_err());
     }
 
     #[test]

@@ -30,10 +30,12 @@
 
 pub mod bench;
 pub mod client;
+mod admin;
 mod conn;
 mod session;
 pub mod stats;
 pub mod store;
+pub mod study;
 
 use anyhow::{Context, Result};
 use axum::Router;
@@ -88,6 +90,17 @@ pub struct Config {
     /// The advisor every session runs (by default the rules without the
     /// projection rule, whose forecaster this crate does not load).
     pub advisor: AdvisorSource,
+    /// The experimenter console's token (`/admin`, `/api/admin/…`; `None`:
+    /// the console is off). Never logged; see docs/admin.md.
+    pub admin_token: Option<String>,
+    /// The advisors study conditions may run, one per mode (`usar serve`
+    /// loads the models of `on`); `rules` and `off` need none here.
+    pub advisors: Vec<AdvisorSource>,
+    /// The studies served (`usar serve --study FILE.toml`; docs/studies.md).
+    pub studies: Vec<study::StudyConfig>,
+    /// The studies' database: `sqlite://…` or `postgres://…` (`None`:
+    /// `DATA/study.db`).
+    pub db: Option<String>,
 }
 
 impl Config {
@@ -106,7 +119,24 @@ impl Config {
             replay_log: None,
             instance: None,
             advisor: AdvisorSource::rules(),
+            admin_token: None,
+            advisors: Vec::new(),
+            studies: Vec::new(),
+            db: None,
         }
+    }
+
+    /// The advisor of a study condition running `mode`.
+    pub fn advisor_for(&self, mode: AdvisorMode) -> Option<AdvisorSource> {
+        std::iter::once(&self.advisor)
+            .chain(&self.advisors)
+            .find(|a| a.mode == mode)
+            .cloned()
+            .or_else(|| match mode {
+                AdvisorMode::Off => Some(AdvisorSource::off()),
+                AdvisorMode::Rules => Some(AdvisorSource::rules()),
+                AdvisorMode::On => None,
+            })
     }
 }
 
@@ -160,6 +190,8 @@ pub(crate) struct Shared {
     pub store: store::Store,
     pub stats: Stats,
     pub registry: Mutex<Registry>,
+    /// The studies and their database (empty without `--study`).
+    pub studies: study::Studies,
 }
 
 /// The live sessions, by team code and by session id.
@@ -230,7 +262,11 @@ pub async fn start(config: Config) -> Result<Running> {
         store,
         stats: Stats::default(),
         registry: Mutex::new(Registry::default()),
+        studies: study::Studies::default(),
     });
+    // Before serving: the studies' database, and the missions a stop
+    // interrupted marked as such.
+    shared.studies.open(&shared).await?;
     let app = router(shared.clone());
     let task = tokio::spawn(async move { axum::serve(listener, app).await });
     Ok(Running {
@@ -246,7 +282,9 @@ fn router(shared: Arc<Shared>) -> Router {
         .route("/ws", get(ws))
         .route("/play", get(play))
         .route("/api/sessions", get(sessions))
-        .route("/api/log", get(log));
+        .route("/api/log", get(log))
+        .merge(admin::routes())
+        .merge(study::routes());
     if let Some(dir) = &shared.config.static_dir {
         app = app.fallback_service(ServeDir::new(dir));
     }
@@ -318,16 +356,32 @@ pub(crate) fn session_for(
     }
     let setup = session::Setup::from_options(options, shared.config.max_speed)
         .map_err(|m| (ErrorCode::BadMessage, m))?;
-    let (tx, rx) = mpsc::channel(session::INBOX);
-    let id = match &shared.config.instance {
+    let id = new_session_id(&shared.config);
+    Ok(spawn_session(shared, &mut reg, team, id, setup))
+}
+
+/// A new session id (prefixed with the instance's name).
+pub(crate) fn new_session_id(config: &Config) -> String {
+    match &config.instance {
         Some(name) => format!("{name}-{}", new_token()),
         None => new_token(),
-    };
+    }
+}
+
+/// Registers and starts the session `id` of `team`.
+pub(crate) fn spawn_session(
+    shared: &Arc<Shared>,
+    reg: &mut Registry,
+    team: &str,
+    id: String,
+    setup: session::Setup,
+) -> session::Handle {
+    let (tx, rx) = mpsc::channel(session::INBOX);
     let h = session::Handle::new(team.to_string(), id, setup.mission.clone(), tx);
     reg.teams.insert(team.to_string(), h.clone());
     reg.ids.insert(h.id.clone(), h.clone());
     tokio::spawn(session::run(shared.clone(), h.clone(), setup, rx));
-    Ok(h)
+    h
 }
 
 /// Team codes go into URLs and file names: letters, digits, `-` and `_`.

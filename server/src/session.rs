@@ -13,8 +13,15 @@
 //! earlier frame than the last is applied now and logged as late.
 //!
 //! The trial runs the server's advisor (`Config::advisor`; `usar serve
-//! --advisor`): its interventions reach the receivers' frames and the log,
-//! and what it held back the log only.
+//! --advisor`), or the one its [`Setup`] names (a study condition's): its
+//! interventions reach the receivers' frames and the log, and what it held
+//! back the log only.
+//!
+//! A study's session ([`Reserve`]) has its seats reserved for its
+//! participants: only their resume tokens join, it starts when they are all
+//! connected (or after the join timeout, AI teammates playing the seats of
+//! those who are not), and it reports seats lost past the grace period and
+//! its end (after the log is on disk) to the study.
 
 use crate::Shared;
 use crate::store::LogFile;
@@ -28,6 +35,7 @@ use usar_core::catalog::Catalog;
 use usar_core::grid::layout::{OBJECT, STATE};
 use usar_core::grid::{AgentInput, GridConfig, N_AGENTS};
 use usar_core::log::{LateInput, Message as LogLine, SeatReason, StopReason, VictimCounts};
+use usar_core::log::{INTERVENTION_DURATION_MS, Intervention, InterventionData};
 use usar_core::protocol::{
     ClientMsg, ErrorCode, FrameDelta, MAX_MESSAGE_BYTES, PROTOCOL_VERSION, QuickChatOption,
     SeatInfo, ServerMsg, TeamOptions,
@@ -74,6 +82,46 @@ pub fn frames_per_second(speed: u32) -> usize {
     4 * speed.max(1) as usize
 }
 
+/// The seats of a study's session, reserved for its participants.
+#[derive(Clone, Debug)]
+pub struct Reserve {
+    pub seats: [Option<ReservedSeat>; N_AGENTS],
+    /// Starts without those not connected by then.
+    pub join_timeout: Duration,
+    /// The grace period of this session (instead of the server's).
+    pub grace: Duration,
+    /// A participant away past the grace period ends the mission (else an
+    /// AI keeps their seat).
+    pub end_on_drop: bool,
+    pub report: mpsc::UnboundedSender<Report>,
+}
+
+/// A participant's seat: their display name, their id in the log (a
+/// pseudonym) and the resume token that joins it.
+#[derive(Clone, Debug)]
+pub struct ReservedSeat {
+    pub name: String,
+    pub pid: String,
+    pub token: String,
+}
+
+/// What a study's session tells its study.
+#[derive(Clone, Debug)]
+pub enum Report {
+    /// Seat `seat`'s participant was away past the grace period; an AI
+    /// keeps the seat and the mission goes on.
+    SeatGone { session: String, seat: u8 },
+    /// The session is over, its log closed (`synced`: and on disk).
+    Ended {
+        session: String,
+        /// The mission ran to its end.
+        completed: bool,
+        /// Seats whose participant was away past the grace period.
+        dropped: Vec<u8>,
+        synced: bool,
+    },
+}
+
 /// What connections tell their session.
 #[derive(Debug)]
 pub enum Event {
@@ -101,6 +149,114 @@ pub enum Event {
     Unwatch {
         conn: u64,
     },
+    /// The experimenter's console asks something of the session
+    /// (`crate::admin`); the reply says what was done, or why not.
+    Admin {
+        action: AdminAction,
+        reply: oneshot::Sender<Result<String, String>>,
+    },
+    /// The participant logged as `pid` is removed from the study: an AI
+    /// takes their seat for good and their connection is closed.
+    Remove {
+        pid: String,
+    },
+}
+
+/// What the experimenter's console may do to a session.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum AdminAction {
+    /// Stops the trial's clock: no tick until `Resume` (both logged as
+    /// interventions of kind `pause` and `resume` from the experimenter).
+    Pause,
+    Resume,
+    /// Ends the mission now (stop reason `aborted`).
+    End,
+    /// A chat line from the experimenter that only seat `seat` sees.
+    Message { seat: usize, text: String },
+    /// A Wizard-of-Oz intervention: delivered to `seats` like an advisor's
+    /// and logged as one, from advisor `experimenter`.
+    Intervene {
+        seats: Vec<usize>,
+        text: String,
+        kind: String,
+    },
+    /// The person in `seat` is removed: an AI plays the seat for good.
+    Remove { seat: usize },
+}
+
+/// The advisor id of everything the experimenter sends by hand.
+pub const EXPERIMENTER: &str = "experimenter";
+/// Interventions a session keeps for the console.
+const RECENT_INTERVENTIONS: usize = 30;
+
+/// A session as the experimenter's console sees it (never shown to
+/// participants or at `/api/sessions`: it names people).
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Detail {
+    pub paused: bool,
+    pub speed: u32,
+    /// The latest tick's lateness (ms; the worst of the last half second).
+    pub tick_lag_ms: u32,
+    pub players: Vec<PlayerStatus>,
+    /// Advisor interventions delivered, and candidates held back.
+    pub delivered: u32,
+    pub withheld: u32,
+    /// Interventions and messages the experimenter sent by hand.
+    pub by_hand: u32,
+    /// The latest interventions (delivered, held back, by hand), oldest first.
+    pub recent: Vec<InterventionData>,
+}
+
+/// One seat, for the console.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PlayerStatus {
+    pub seat: u8,
+    pub role: &'static str,
+    /// The person's display name and id in the log (`None`: nobody, an AI's seat).
+    pub name: Option<String>,
+    pub pid: Option<String>,
+    /// A person plays the seat now (else an AI teammate).
+    pub human: bool,
+    pub connected: bool,
+    /// Away past the grace period, left, or removed.
+    pub gone: bool,
+    /// The page's last reports.
+    pub rtt_ms: Option<u32>,
+    pub behind: Option<u32>,
+    pub hidden: bool,
+    pub focus_losses: u32,
+    /// Messages waiting in the connection's outbox.
+    pub queued: u32,
+}
+
+/// What a page last reported (`ClientMsg::Report`).
+#[derive(Clone, Copy, Debug, Default)]
+struct Net {
+    rtt_ms: Option<u32>,
+    behind: Option<u32>,
+    hidden: bool,
+    focus_losses: u32,
+}
+
+/// The console's side of a session.
+#[derive(Debug, Default)]
+struct Console {
+    paused: bool,
+    net: [Net; N_AGENTS],
+    lag_ms: u32,
+    delivered: u32,
+    withheld: u32,
+    by_hand: u32,
+    recent: VecDeque<InterventionData>,
+}
+
+impl Console {
+    fn keep(&mut self, i: &InterventionData) {
+        if self.recent.len() >= RECENT_INTERVENTIONS {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(i.clone());
+    }
 }
 
 /// How to reach a session, and what it says about itself.
@@ -110,6 +266,7 @@ pub struct Handle {
     pub team: String,
     pub tx: mpsc::Sender<Event>,
     status: Arc<Mutex<Status>>,
+    detail: Arc<Mutex<Detail>>,
 }
 
 /// A session as `/api/sessions` lists it.
@@ -144,7 +301,17 @@ impl Handle {
             team,
             tx,
             status: Arc::new(Mutex::new(status)),
+            detail: Arc::default(),
         }
+    }
+
+    pub fn status(&self) -> Status {
+        self.status.lock().expect("status lock").clone()
+    }
+
+    /// What the console shows (refreshed every half second).
+    pub fn detail(&self) -> Detail {
+        self.detail.lock().expect("detail lock").clone()
     }
 }
 
@@ -163,6 +330,10 @@ pub struct Setup {
     pub seed: u64,
     pub speed: u32,
     pub grid: GridConfig,
+    /// A study's seats (`None`: anyone may join).
+    pub reserve: Option<Reserve>,
+    /// The advisor, when not the server's (a study condition's).
+    pub advisor: Option<crate::AdvisorSource>,
 }
 
 impl Setup {
@@ -199,6 +370,8 @@ impl Setup {
             seed,
             speed,
             grid,
+            reserve: None,
+            advisor: None,
         })
     }
 }
@@ -215,6 +388,8 @@ struct Occupant {
     away_since: Option<Instant>,
     /// The grace period ran out (or they left): the AI keeps the seat.
     gone: bool,
+    /// Removed from the study (gone, not dropped).
+    removed: bool,
     /// The last frame sent on the current connection (deltas are from it).
     last: Option<PlayerFrame>,
     /// Object and state of every cell when last shown to them (0: never).
@@ -236,6 +411,10 @@ struct Session {
     frame: PlayerFrame,
     /// The session cannot go on (its log cannot be written).
     broken: bool,
+    console: Console,
+    created: Instant,
+    /// The study was told of the end.
+    reported: bool,
 }
 
 pub async fn run(shared: Arc<Shared>, handle: Handle, setup: Setup, mut rx: mpsc::Receiver<Event>) {
@@ -252,7 +431,11 @@ pub async fn run(shared: Arc<Shared>, handle: Handle, setup: Setup, mut rx: mpsc
         empty_since: Some(Instant::now()),
         frame: PlayerFrame::default(),
         broken: false,
+        console: Console::default(),
+        created: Instant::now(),
+        reported: false,
     };
+    s.reserve_seats();
     let mut ticker: Option<Interval> = None;
     let mut house = tokio::time::interval(Duration::from_millis(500));
     loop {
@@ -264,6 +447,9 @@ pub async fn run(shared: Arc<Shared>, handle: Handle, setup: Setup, mut rx: mpsc
             due = next_tick(&mut ticker) => s.tick(due.into_std()),
             _ = house.tick() => {
                 s.housekeeping();
+                if s.join_due() {
+                    s.start(&mut ticker);
+                }
                 if s.should_close() {
                     break;
                 }
@@ -319,6 +505,7 @@ impl Session {
                 resume,
                 reply,
             } => {
+                let fresh = resume.is_none();
                 let seat = match resume {
                     Some(token) => self.resume(&conn, &token),
                     None => self.join(&conn, &name, role),
@@ -333,6 +520,9 @@ impl Session {
                 }
                 let _ = reply.send(seat.is_ok().then_some(self.setup.speed));
                 if let Ok(seat) = seat {
+                    if fresh {
+                        self.console.net[usize::from(seat)] = Net::default();
+                    }
                     self.welcomed(seat, ticker);
                 }
             }
@@ -340,7 +530,96 @@ impl Session {
             Event::Gone { conn } => self.gone(conn, false),
             Event::Watch { conn } => self.watch(conn),
             Event::Unwatch { conn } => self.spectators.retain(|c| c.id != conn),
+            Event::Admin { action, reply } => {
+                let r = self.admin(action, ticker);
+                self.publish();
+                let _ = reply.send(r);
+            }
+            Event::Remove { pid } => self.remove(&pid),
         }
+    }
+
+    /// A study's participants hold their seats from the start, connected
+    /// or not.
+    fn reserve_seats(&mut self) {
+        let Some(r) = &self.setup.reserve else { return };
+        let cells = Catalog::shared()
+            .plan(&self.setup.mission, &self.setup.grid.region)
+            .map_or(0, |p| p.building.len());
+        for (i, seat) in r.seats.iter().enumerate() {
+            if let Some(seat) = seat {
+                self.seats[i] = Some(Occupant {
+                    name: clean_name(&seat.name),
+                    pid: seat.pid.clone(),
+                    token: seat.token.clone(),
+                    conn: None,
+                    away_since: None,
+                    gone: false,
+                    removed: false,
+                    last: None,
+                    recall: vec![[0, 0]; cells],
+                    queue: VecDeque::new(),
+                });
+            }
+        }
+    }
+
+    fn grace(&self) -> Duration {
+        self.setup
+            .reserve
+            .as_ref()
+            .map_or(self.shared.config.grace, |r| r.grace)
+    }
+
+    /// A study's session waited long enough for its people.
+    fn join_due(&self) -> bool {
+        self.lobby_open()
+            && self
+                .setup
+                .reserve
+                .as_ref()
+                .is_some_and(|r| self.created.elapsed() >= r.join_timeout)
+    }
+
+    fn report(&self, r: Report) {
+        if let Some(reserve) = &self.setup.reserve {
+            let _ = reserve.report.send(r);
+        }
+    }
+
+    /// The experimenter removed `pid`: an AI plays the seat for good.
+    fn remove(&mut self, pid: &str) {
+        let Some(i) = self
+            .seats
+            .iter()
+            .position(|o| o.as_ref().is_some_and(|o| o.pid == pid))
+        else {
+            return;
+        };
+        let occ = self.seats[i].as_mut().expect("found");
+        if let Some(c) = occ.conn.take() {
+            let m = ServerMsg::Error {
+                code: ErrorCode::Ended,
+                message: "the experimenter has removed you from the study".into(),
+            };
+            let _ = c.tx.try_send(text(&m));
+            c.kick();
+        }
+        occ.last = None;
+        occ.queue.clear();
+        occ.gone = true;
+        occ.removed = true;
+        if let Some(trial) = self.trial.as_mut()
+            && self.ended.is_none()
+        {
+            let now = crate::unix_ms();
+            if trial.seats()[i].is_human() {
+                let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+            }
+            let _ = trial.seat_left(i, now);
+            self.write_pending();
+        }
+        self.broadcast_lobby();
     }
 
     fn lobby_open(&self) -> bool {
@@ -360,6 +639,12 @@ impl Session {
             return Err((
                 ErrorCode::TeamFull,
                 "this team's mission has already started".into(),
+            ));
+        }
+        if self.setup.reserve.is_some() {
+            return Err((
+                ErrorCode::BadResume,
+                "this team's seats are reserved for a study; join from the study page".into(),
             ));
         }
         let free: Vec<usize> = (0..N_AGENTS).filter(|&i| self.seats[i].is_none()).collect();
@@ -397,6 +682,7 @@ impl Session {
             conn: Some(conn.clone()),
             away_since: None,
             gone: false,
+            removed: false,
             last: None,
             recall: vec![[0, 0]; cells],
             queue: VecDeque::new(),
@@ -499,8 +785,17 @@ impl Session {
         }
         self.empty_since = None;
         self.broadcast_lobby();
-        // The third person starts the mission.
-        if self.lobby_open() && self.seats.iter().all(|o| o.is_some()) {
+        // The third person starts the mission; a study's session starts
+        // when all its participants are connected.
+        let all_here = match &self.setup.reserve {
+            Some(_) => self
+                .seats
+                .iter()
+                .flatten()
+                .all(|o| o.gone || o.conn.is_some()),
+            None => self.seats.iter().all(|o| o.is_some()),
+        };
+        if self.lobby_open() && all_here {
             self.start(ticker);
         }
     }
@@ -529,6 +824,13 @@ impl Session {
             s.send(&c, text(&m));
         };
         match msg {
+            ClientMsg::Role { .. } | ClientMsg::Start if self.setup.reserve.is_some() => {
+                refuse(
+                    self,
+                    ErrorCode::BadMessage,
+                    "a study's seats and start are set by the study",
+                );
+            }
             ClientMsg::Role { role } => {
                 if !self.lobby_open() {
                     return refuse(
@@ -551,6 +853,7 @@ impl Session {
                     );
                 }
                 self.seats[j] = self.seats[i].take();
+                self.console.net.swap(i, j);
                 let m = ServerMsg::Welcome {
                     protocol: PROTOCOL_VERSION,
                     team: self.handle.team.clone(),
@@ -627,6 +930,19 @@ impl Session {
                 self.send(&c, text(&m));
             }
             ClientMsg::Leave => self.gone(conn, true),
+            ClientMsg::Report {
+                rtt_ms,
+                behind,
+                hidden,
+            } => {
+                let net = &mut self.console.net[i];
+                if hidden && !net.hidden {
+                    net.focus_losses += 1;
+                }
+                net.hidden = hidden;
+                net.rtt_ms = rtt_ms.or(net.rtt_ms);
+                net.behind = behind.or(net.behind);
+            }
             ClientMsg::Hello { .. } | ClientMsg::Watch { .. } => {}
         }
     }
@@ -642,7 +958,7 @@ impl Session {
         occ.queue.clear();
         occ.away_since = Some(Instant::now());
         let lobby = self.trial.is_none() && self.ended.is_none();
-        if lobby && left {
+        if lobby && left && self.setup.reserve.is_none() {
             self.seats[i] = None;
         } else if let Some(trial) = self.trial.as_mut()
             && self.ended.is_none()
@@ -705,19 +1021,26 @@ impl Session {
         };
         // The advisor's interventions reach their receivers' frames and the
         // log, and its held-back candidates the log only.
-        if let Some(engine) = self.shared.config.advisor.engine() {
+        let advisor = self
+            .setup
+            .advisor
+            .as_ref()
+            .unwrap_or(&self.shared.config.advisor);
+        if let Some(engine) = advisor.engine() {
             trial.add_advisor(Box::new(engine));
         }
         let log = match self.shared.store.create(&self.handle.id) {
             Ok(l) => l,
             Err(e) => return self.fail(&format!("the session log cannot be written: {e:#}")),
         };
-        // People who dropped out in the lobby start with an AI in their seat.
-        for (i, o) in self.seats.iter().enumerate() {
+        // People who dropped out in the lobby (or, in a study, have not
+        // come) start with an AI in their seat; their grace period runs.
+        for (i, o) in self.seats.iter_mut().enumerate() {
             if let Some(o) = o
                 && o.conn.is_none()
             {
                 let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+                o.away_since.get_or_insert_with(Instant::now);
             }
         }
         self.trial = Some(trial);
@@ -801,9 +1124,10 @@ impl Session {
     }
 
     fn tick(&mut self, due: Instant) {
-        self.shared
-            .stats
-            .tick(Instant::now().saturating_duration_since(due));
+        let late = Instant::now().saturating_duration_since(due);
+        self.shared.stats.tick(late);
+        let late_ms = u32::try_from(late.as_millis()).unwrap_or(u32::MAX);
+        self.console.lag_ms = self.console.lag_ms.max(late_ms);
         let Some(trial) = self.trial.as_mut().filter(|_| self.ended.is_none()) else {
             return;
         };
@@ -832,6 +1156,16 @@ impl Session {
             Err(e) => return self.fail(&format!("the trial stopped: {e}")),
         };
         self.write(&report.lines);
+        for i in &report.interventions {
+            if i.advisor != EXPERIMENTER {
+                self.console.delivered += 1;
+                self.console.keep(i);
+            }
+        }
+        for i in &report.withheld {
+            self.console.withheld += 1;
+            self.console.keep(i);
+        }
         for i in 0..N_AGENTS {
             self.send_frame(i);
         }
@@ -907,6 +1241,7 @@ impl Session {
         }
         self.ended = Some(end);
         self.ended_at = Some(Instant::now());
+        self.report_end(reason == StopReason::Completed);
         if self.shared.config.verbose {
             println!(
                 "session {} (team {}) ended: score {}",
@@ -917,8 +1252,30 @@ impl Session {
         self.broadcast_lobby();
     }
 
+    /// Closes the log to disk and tells the study (once).
+    fn report_end(&mut self, completed: bool) {
+        if self.reported || self.setup.reserve.is_none() {
+            return;
+        }
+        self.reported = true;
+        let synced = self.log.as_ref().is_some_and(|l| l.sync().is_ok());
+        let dropped = (0..N_AGENTS)
+            .filter(|&i| self.seats[i].as_ref().is_some_and(|o| o.gone && !o.removed))
+            .map(|i| i as u8)
+            .collect();
+        self.report(Report::Ended {
+            session: self.handle.id.clone(),
+            completed,
+            dropped,
+            synced,
+        });
+    }
+
     fn housekeeping(&mut self) {
-        let grace = self.shared.config.grace;
+        let grace = self.grace();
+        let reserved = self.setup.reserve.is_some();
+        let end_on_drop = self.setup.reserve.as_ref().is_some_and(|r| r.end_on_drop);
+        let mut dropped = false;
         let running = self.trial.is_some() && self.ended.is_none();
         let mut changed = false;
         for i in 0..N_AGENTS {
@@ -935,11 +1292,24 @@ impl Session {
                 let trial = self.trial.as_mut().expect("running");
                 let _ = trial.seat_left(i, crate::unix_ms());
                 self.write_pending();
-            } else if self.lobby_open() {
+                dropped = true;
+                if !end_on_drop {
+                    self.report(Report::SeatGone {
+                        session: self.handle.id.clone(),
+                        seat: i as u8,
+                    });
+                }
+            } else if self.lobby_open() && !reserved {
                 self.seats[i] = None;
             }
         }
+        // A study without AI fill ends the mission of a team whose
+        // participant is gone.
+        if running && dropped && end_on_drop {
+            self.end(StopReason::Aborted);
+        }
         // Everybody gone for good: nobody to play for.
+        let running = running && self.ended.is_none();
         if running
             && self.seats.iter().flatten().count() > 0
             && self.seats.iter().flatten().all(|o| o.gone)
@@ -958,12 +1328,15 @@ impl Session {
             self.broadcast_lobby();
         }
         self.update_status();
+        self.publish();
     }
 
     fn should_close(&self) -> bool {
         let linger = self.shared.config.linger;
         self.ended_at.is_some_and(|t| t.elapsed() >= linger)
-            || (self.lobby_open() && self.empty_since.is_some_and(|t| t.elapsed() >= EMPTY_LOBBY))
+            || (self.lobby_open()
+                && self.setup.reserve.is_none()
+                && self.empty_since.is_some_and(|t| t.elapsed() >= EMPTY_LOBBY))
     }
 
     fn close(&mut self) {
@@ -973,6 +1346,7 @@ impl Session {
         {
             self.write(&lines);
         }
+        self.report_end(false);
         let mut reg = self.shared.registry.lock().expect("registry lock");
         if reg
             .teams
@@ -1032,6 +1406,181 @@ impl Session {
             .flatten()
             .filter(|o| o.conn.is_some())
             .count() as u32;
+    }
+}
+
+/// The experimenter's console (`crate::admin`): its actions and what it sees.
+impl Session {
+    fn admin(
+        &mut self,
+        action: AdminAction,
+        ticker: &mut Option<Interval>,
+    ) -> Result<String, String> {
+        if let AdminAction::Remove { seat } = action {
+            return self.remove_seat(seat);
+        }
+        if self.ended.is_some() {
+            return Err("the mission is over".into());
+        }
+        if self.trial.is_none() {
+            return Err("the mission has not started".into());
+        }
+        let everyone: Vec<usize> = (0..N_AGENTS).collect();
+        match action {
+            AdminAction::Pause if self.console.paused => Err("the mission is paused already".into()),
+            AdminAction::Pause => {
+                self.by_hand("pause", "The experimenter paused the mission.", &everyone)?;
+                self.console.paused = true;
+                *ticker = None;
+                Ok("paused".into())
+            }
+            AdminAction::Resume if !self.console.paused => Err("the mission is not paused".into()),
+            AdminAction::Resume => {
+                self.by_hand("resume", "The mission goes on.", &everyone)?;
+                self.console.paused = false;
+                let period = Duration::from_micros(250_000 / u64::from(self.setup.speed.max(1)));
+                let mut t = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
+                t.set_missed_tick_behavior(MissedTickBehavior::Burst);
+                *ticker = Some(t);
+                Ok("resumed".into())
+            }
+            AdminAction::End => {
+                self.end(StopReason::Aborted);
+                Ok("ended".into())
+            }
+            AdminAction::Message { seat, text } => {
+                self.check_seat(seat)?;
+                let trial = self.trial.as_mut().expect("checked");
+                trial
+                    .announce(EXPERIMENTER, &[seat], &text, crate::unix_ms())
+                    .map_err(|e| e.to_string())?;
+                self.console.by_hand += 1;
+                self.write_pending();
+                Ok(format!("message sent to seat {seat}"))
+            }
+            AdminAction::Intervene { seats, text, kind } => {
+                for &s in &seats {
+                    self.check_seat(s)?;
+                }
+                self.by_hand(&kind, &text, &seats)?;
+                Ok(format!("intervention sent to {} seat(s)", seats.len()))
+            }
+            AdminAction::Remove { .. } => unreachable!("handled above"),
+        }
+    }
+
+    fn check_seat(&self, seat: usize) -> Result<(), String> {
+        if seat < N_AGENTS {
+            Ok(())
+        } else {
+            Err(format!("there is no seat {seat} (seats are 0 to {})", N_AGENTS - 1))
+        }
+    }
+
+    /// Logs (and, with the next tick, delivers) an intervention from the
+    /// experimenter to `seats`.
+    fn by_hand(&mut self, kind: &str, content: &str, seats: &[usize]) -> Result<(), String> {
+        let trial = self.trial.as_mut().ok_or("the mission has not started")?;
+        self.console.by_hand += 1;
+        let intervention = Intervention {
+            id: format!("{EXPERIMENTER}-{}", self.console.by_hand),
+            advisor: EXPERIMENTER.to_string(),
+            content: content.to_string(),
+            receivers: Vec::new(),
+            kind: kind.to_string(),
+            duration_ms: INTERVENTION_DURATION_MS,
+            explanation: "sent by hand from the experimenter console".to_string(),
+            withheld: None,
+        };
+        let data = trial
+            .intervene(intervention, seats, crate::unix_ms())
+            .map_err(|e| e.to_string())?;
+        self.console.keep(&data);
+        self.write_pending();
+        Ok(())
+    }
+
+    /// The person in `seat` leaves for good: an AI plays the seat (logged)
+    /// and their page is told and closed; in the lobby the seat is free.
+    fn remove_seat(&mut self, seat: usize) -> Result<String, String> {
+        self.check_seat(seat)?;
+        let Some(occ) = self.seats[seat].as_mut() else {
+            return Err(format!("nobody holds seat {seat}"));
+        };
+        if occ.gone {
+            return Err(format!("seat {seat}'s person is gone already"));
+        }
+        if let Some(c) = occ.conn.take() {
+            let m = ServerMsg::Error {
+                code: ErrorCode::Ended,
+                message: "the experimenter has ended your part in this session".into(),
+            };
+            let _ = c.tx.try_send(text(&m));
+            let _ = c.tx.try_send(Message::Close(Some(axum::extract::ws::CloseFrame {
+                code: 1000,
+                reason: "removed by the experimenter".into(),
+            })));
+        }
+        occ.last = None;
+        occ.queue.clear();
+        occ.gone = true;
+        occ.away_since.get_or_insert_with(Instant::now);
+        if self.lobby_open() {
+            self.seats[seat] = None;
+        } else if let Some(trial) = self.trial.as_mut()
+            && self.ended.is_none()
+        {
+            let now = crate::unix_ms();
+            if trial.seats()[seat].is_human() {
+                let _ = trial.set_seat(seat, Seat::Planner, SeatReason::Disconnected, now);
+            }
+            let _ = trial.seat_left(seat, now);
+            self.write_pending();
+        }
+        self.broadcast_lobby();
+        self.update_status();
+        Ok(format!("seat {seat} is played by an AI teammate"))
+    }
+
+    /// Refreshes what the console reads.
+    fn publish(&mut self) {
+        let human = |i: usize| match &self.trial {
+            Some(t) => t.seats()[i].is_human(),
+            None => self.seats[i].is_some(),
+        };
+        let players = (0..N_AGENTS)
+            .map(|i| {
+                let o = self.seats[i].as_ref();
+                let net = self.console.net[i];
+                PlayerStatus {
+                    seat: i as u8,
+                    role: self.setup.grid.roles[i].name(),
+                    name: o.map(|o| o.name.clone()),
+                    pid: o.map(|o| o.pid.clone()),
+                    human: human(i),
+                    connected: o.is_some_and(|o| o.conn.is_some()),
+                    gone: o.is_some_and(|o| o.gone),
+                    rtt_ms: net.rtt_ms,
+                    behind: net.behind,
+                    hidden: net.hidden && o.is_some_and(|o| o.conn.is_some()),
+                    focus_losses: net.focus_losses,
+                    queued: o
+                        .and_then(|o| o.conn.as_ref())
+                        .map_or(0, |c| c.queued() as u32),
+                }
+            })
+            .collect();
+        let d = Detail {
+            paused: self.console.paused,
+            speed: self.setup.speed,
+            tick_lag_ms: std::mem::take(&mut self.console.lag_ms),
+            players,
+            delivered: self.console.delivered,
+            withheld: self.console.withheld,
+            by_hand: self.console.by_hand,
+            recent: self.console.recent.iter().cloned().collect(),
+        };
+        *self.handle.detail.lock().expect("detail lock") = d;
     }
 }
 
@@ -1105,6 +1654,7 @@ mod tests {
             store,
             stats: Stats::default(),
             registry: Mutex::new(Registry::default()),
+            studies: Default::default(),
         });
         let options = TeamOptions {
             mission: Some("saturn-a".into()),

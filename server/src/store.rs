@@ -89,6 +89,11 @@ impl LogFile {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    /// Writes the log through to the disk (a study's code waits for it).
+    pub fn sync(&self) -> std::io::Result<()> {
+        self.file.sync_all()
+    }
 }
 
 /// Closes the log at `path` if it has no trial stop; `None` when it is

@@ -43,6 +43,22 @@ pub struct ServeArgs {
     /// limits) or off; the same conditions as the page's `&advisor=`.
     #[arg(long, default_value = "on", value_parser = AdvisorMode::parse)]
     pub advisor: AdvisorMode,
+    /// The experimenter console's token (/admin; docs/admin.md). Without
+    /// it a new one is made at every start and printed once, in the
+    /// console's link.
+    #[arg(long, value_name = "TOKEN", conflicts_with = "no_admin")]
+    pub admin_token: Option<String>,
+    /// Serve no experimenter console.
+    #[arg(long)]
+    pub no_admin: bool,
+    /// A study to run (TOML; docs/studies.md), reached at /study/NAME.
+    /// Give it several times to run several studies.
+    #[arg(long, value_name = "FILE.toml")]
+    pub study: Vec<PathBuf>,
+    /// The studies' database: `sqlite://PATH` or `postgres://…`, shared by
+    /// every instance that serves the same study (default: DATA/study.db).
+    #[arg(long, value_name = "URL")]
+    pub db: Option<String>,
     /// The advisor's models; relative paths are read from the working
     /// directory, or else from --dir.
     #[command(flatten)]
@@ -60,16 +76,52 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.max_speed = args.max_speed;
     config.spectate = args.spectate;
     config.instance.clone_from(&args.instance);
-    config.advisor = advisor_source(args)?;
+    config.advisor = advisor_source(args, args.advisor)?;
+    for path in &args.study {
+        config
+            .studies
+            .push(usar_server::study::StudyConfig::load(path)?);
+    }
+    // The advisors the studies' conditions run, besides the default one.
+    let mut modes: Vec<AdvisorMode> = config
+        .studies
+        .iter()
+        .flat_map(|s| s.conditions.iter().map(|c| c.advisor))
+        .filter(|m| *m != args.advisor)
+        .collect();
+    modes.sort_by_key(|m| m.name());
+    modes.dedup();
+    for mode in modes {
+        config.advisors.push(advisor_source(args, mode)?);
+    }
+    config.db.clone_from(&args.db);
     config.verbose = true;
+    let console = admin_token(args)?;
+    config.admin_token = console.as_ref().map(|(t, _)| t.clone());
     let page = if args.dir.join("index.html").is_file() {
         "index.html?mode=solo&mission=saturn-a&role=medic&seed=1"
     } else {
         ""
     };
+    let studies: Vec<String> = config.studies.iter().map(|s| s.name.clone()).collect();
     serve(config, |addr| {
         println!("serving {} at http://{addr}/{page}", args.dir.display());
         println!("play together: http://{addr}/play?team=CODE (any code; share the link)");
+        for name in &studies {
+            println!(
+                "study {name}: http://{addr}/study/{name}?PROLIFIC_PID=ID&STUDY_ID=S&SESSION_ID=X"
+            );
+        }
+        match &console {
+            // The token is in the fragment, which browsers never send.
+            Some((token, true)) => {
+                println!("experimenter console: http://{addr}/admin#token={token}");
+            }
+            Some((_, false)) => {
+                println!("experimenter console: http://{addr}/admin#token=TOKEN (your --admin-token)");
+            }
+            None => {}
+        }
     })
 }
 
@@ -97,9 +149,26 @@ pub fn serve(config: Config, ready: impl FnOnce(SocketAddr)) -> Result<()> {
     })
 }
 
+/// The console's token and whether it was made here (and so is printed):
+/// `--admin-token`, else 128 random bits; `None` with `--no-admin`.
+fn admin_token(args: &ServeArgs) -> Result<Option<(String, bool)>> {
+    if args.no_admin {
+        return Ok(None);
+    }
+    if let Some(t) = &args.admin_token {
+        anyhow::ensure!(
+            (16..=256).contains(&t.len()) && t.bytes().all(|b| b.is_ascii_graphic()),
+            "--admin-token must be 16 to 256 printable characters without spaces"
+        );
+        return Ok(Some((t.clone(), false)));
+    }
+    let mut b = [0u8; 16];
+    getrandom::fill(&mut b).map_err(|e| anyhow::anyhow!("the system's random source: {e}"))?;
+    Ok(Some((b.iter().map(|x| format!("{x:02x}")).collect(), true)))
+}
+
 /// The sessions' advisor: its models loaded once, shared by every session.
-fn advisor_source(args: &ServeArgs) -> Result<AdvisorSource> {
-    let mode = args.advisor;
+fn advisor_source(args: &ServeArgs, mode: AdvisorMode) -> Result<AdvisorSource> {
     if mode == AdvisorMode::Off {
         return Ok(AdvisorSource::off());
     }
