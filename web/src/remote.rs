@@ -275,6 +275,19 @@ impl Remote {
         }
     }
 
+    /// What the page tells the experimenter's console: the last measured
+    /// round trip and lag, and whether the page is `hidden` now.
+    pub fn report(&self, hidden: bool) -> ClientMsg {
+        let cap = |x: f64| (x.max(0.0) as u32).min(usar_core::protocol::MAX_REPORTED);
+        ClientMsg::Report {
+            rtt_ms: self.lag.map(|l| cap(l.rtt_ms)),
+            behind: self
+                .lag
+                .map(|l| l.behind.min(usar_core::protocol::MAX_REPORTED)),
+            hidden,
+        }
+    }
+
     /// The mission has started (the page holds a frame, or it ended).
     pub fn started(&self) -> bool {
         self.frame.is_some() || self.ended.is_some()

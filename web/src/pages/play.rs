@@ -33,6 +33,8 @@ use usar_core::log::StopReason;
 use usar_core::protocol::{ClientMsg, ErrorCode, MAX_CHAT_CHARS, PROTOCOL_VERSION};
 use usar_core::role::Role;
 use usar_core::trial::PlayerFrame;
+use wasm_bindgen::JsCast;
+use wasm_bindgen::closure::Closure;
 
 /// How often the page measures the round trip (ms).
 const PING_MS: f64 = 2000.0;
@@ -234,6 +236,7 @@ impl Play {
                     dom::set_attr(LAG, "data-rtt-ms", &format!("{:.0}", l.rtt_ms));
                     dom::set_attr(LAG, "data-behind", &l.behind.to_string());
                 }
+                self.send(&self.remote.report(page_hidden()));
                 false
             }
             Update::Ended => {
@@ -600,6 +603,29 @@ fn install(play: &Rc<RefCell<Play>>) {
     });
     let g = play.clone();
     dom::on(LEAVE, "click", move |_| g.borrow_mut().leave());
+    // The console counts the times the page was hidden (another tab, a
+    // minimized window); a hidden page draws no frames, so it is told here.
+    let g = Rc::downgrade(&play);
+    if let Some(doc) = web_sys::window().and_then(|w| w.document()) {
+        let cb = Closure::<dyn FnMut()>::new(move || {
+            if let Some(g) = g.upgrade() {
+                let g = g.borrow();
+                if g.remote.welcome.is_some() {
+                    g.send(&g.remote.report(page_hidden()));
+                }
+            }
+        });
+        let _ =
+            doc.add_event_listener_with_callback("visibilitychange", cb.as_ref().unchecked_ref());
+        cb.forget();
+    }
+}
+
+/// The page is hidden now (`document.hidden`).
+fn page_hidden() -> bool {
+    web_sys::window()
+        .and_then(|w| w.document())
+        .is_some_and(|d| d.hidden())
 }
 
 /// A chat line (or slash command, which the server expands) to everyone.
