@@ -137,9 +137,10 @@ test('scene: a door and an evacuation zone with its letter', async () => {
   if (letter === 'A') assert.ok(r > b + 20 && g > b + 20, `zone A is not yellow: ${floor}`);
   if (letter === 'B') assert.ok(r > g && g > b, `zone B is not orange: ${floor}`);
   if (letter === 'C') assert.ok(r > g && b > g, `zone C is not magenta: ${floor}`);
-  // The zone's letter is drawn on the floor: bright pixels at the cell's middle.
+  // The zone's letter is drawn on the floor, white: the middle pixel of A and B is lit (C's is not).
   const front = await probe(z, 'front');
   console.log('zone letter', front);
+  if (letter !== 'C') assert.ok(spread(front) < 40 && Math.min(...front) > 180, `no white letter at the middle: ${front}`);
   await z.page.close();
 });
 

@@ -53,11 +53,13 @@ impl Scene {
         let (dr, dc) = f.dir.delta();
         let (rx, rz) = (-dr as f32, dc as f32);
         let (fx, fz) = (dc as f32, dr as f32);
-        // A teammate's torso, a doorway's threshold, else low on what lies
-        // on the floor.
+        // A teammate's torso, a doorway's threshold, the middle of a zone's
+        // letter, else low on what lies on the floor.
         let y = if self.sim.agent_at(front).is_some() {
             1.1
-        } else if self.sim.building().cell(front) == usar_core::map::Cell::Door {
+        } else if self.sim.building().cell(front) == usar_core::map::Cell::Door
+            || self.sim.zone_type(front).is_some()
+        {
             0.0
         } else {
             0.15
