@@ -64,11 +64,11 @@ lane() {
         echo "[$c] expert data: $EPISODES episodes (usar generate)"
         nice -n 15 "$PY" -m il.data --usar "$USAR" --config "$c" --episodes "$EPISODES" --out "$DATA"
         echo "[$c] behaviour cloning: $BC updates"
-        nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 3)) --out il/runs/bc-$c
+        nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 2)) --out il/runs/bc-$c
         echo "[$c] online RL: $RL joint steps"
         nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 4)) --out il/runs/rl-$c
         echo "[$c] BC + online RL fine-tuning: $FT joint steps"
-        nice -n 15 "$PY" -m il.rl --config "$c" --steps "$FT" --eval-every $((FT / 4)) --init il/runs/bc-$c/model.pt \
+        nice -n 15 "$PY" -m il.rl --config "$c" --steps "$FT" --eval-every $((FT / 2)) --init il/runs/bc-$c/model.pt \
             --critic-warmup 10 --out il/runs/ft-$c
     } > "$log" 2>&1
     grep "done:" "$log"
