@@ -89,6 +89,8 @@ def main(argv=None) -> None:
                 ys.append(s["mean"])
                 err[0].append(s["mean"] - s["lo"])
                 err[1].append(s["hi"] - s["mean"])
+            if not xs:  # a kind with no runs gets no legend entry
+                continue
             ax.bar(xs, ys, width, yerr=err, color=COLOR[kind], label=KIND.get(kind, "planning agents (experts)"), capsize=2)
         ax.set_xticks(range(len(CONFIGS)))
         ax.set_xticklabels([NAMES[c] for c in CONFIGS], rotation=30, fontsize=7)
