@@ -2,10 +2,10 @@
 //! holds every tick it finished, and on restart the session is closed as
 //! interrupted and replays with `usar replay`.
 
-use std::io::{BufRead, BufReader};
-use std::net::SocketAddr;
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
+mod common;
+
+use common::serve;
+use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 use std::time::Duration;
@@ -15,50 +15,10 @@ use usar_core::protocol::{ClientMsg, TeamOptions};
 use usar_core::role::Role;
 use usar_server::client::{Client, Follower};
 
-/// Starts `usar serve` on a free port; returns it, its address and what it
-/// printed before the address.
-fn serve(data: &Path) -> (Child, SocketAddr, Vec<String>) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_usar"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--data"])
-        .arg(data)
-        .args(["--dir", env!("CARGO_MANIFEST_DIR")])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let out = BufReader::new(child.stdout.take().unwrap());
-    match address(out) {
-        Ok((addr, printed)) => (child, addr, printed),
-        Err(printed) => {
-            let status = child.wait();
-            panic!("usar serve exited ({status:?}) after printing {printed:?}");
-        }
-    }
-}
-
-/// Reads the server's output up to its URL; then keeps draining it (so the
-/// server never blocks on a full pipe).
-fn address(
-    mut out: impl BufRead + Send + 'static,
-) -> Result<(SocketAddr, Vec<String>), Vec<String>> {
-    let mut printed = Vec::new();
-    loop {
-        let mut line = String::new();
-        if out.read_line(&mut line).unwrap_or(0) == 0 {
-            return Err(printed);
-        }
-        if let Some(rest) = line.split("http://").nth(1) {
-            let addr = rest.split('/').next().unwrap().parse().unwrap();
-            std::thread::spawn(move || for _ in out.lines() {});
-            return Ok((addr, printed));
-        }
-        printed.push(line);
-    }
-}
-
 #[test]
 fn a_killed_server_leaves_a_log_that_replays_and_closes_it_on_restart() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut child, addr, _) = serve(dir.path());
+    let (mut child, addr, _) = serve(dir.path(), &[]);
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(async {
         let options = TeamOptions {
@@ -115,7 +75,7 @@ fn a_killed_server_leaves_a_log_that_replays_and_closes_it_on_restart() {
     assert!(steps >= 50, "{steps} steps before the kill");
 
     // On restart the log is closed as interrupted, and replays.
-    let (mut child, _, printed) = serve(dir.path());
+    let (mut child, _, printed) = serve(dir.path(), &[]);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(

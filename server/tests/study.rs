@@ -82,7 +82,13 @@ async fn post(addr: SocketAddr, path: &str, body: Value) -> (u16, Value) {
 }
 
 async fn state(addr: SocketAddr, study: &str, token: &str) -> Value {
-    let (status, v) = call(addr, "GET", &format!("/api/study/{study}/state?token={token}"), None).await;
+    let (status, v) = call(
+        addr,
+        "GET",
+        &format!("/api/study/{study}/state?token={token}"),
+        None,
+    )
+    .await;
     assert_eq!(status, 200, "{v}");
     v
 }
@@ -111,7 +117,13 @@ async fn arrive(addr: SocketAddr, study: &str, pid: &str) -> (String, Value) {
     (v["token"].as_str().unwrap().to_string(), v)
 }
 
-async fn step(addr: SocketAddr, study: &str, token: &str, phase: &str, answers: Value) -> (u16, Value) {
+async fn step(
+    addr: SocketAddr,
+    study: &str,
+    token: &str,
+    phase: &str,
+    answers: Value,
+) -> (u16, Value) {
     post(
         addr,
         &format!("/api/study/{study}/step"),
@@ -157,7 +169,9 @@ async fn sixty_arrivals_in_a_second_form_twenty_balanced_teams() {
         let addr = srv.addr;
         let t0 = std::time::Instant::now();
         let arrivals: Vec<_> = (0..60)
-            .map(|i| tokio::spawn(async move { to_lobby(addr, "test-tiny", &format!("P{i:02}")).await }))
+            .map(|i| {
+                tokio::spawn(async move { to_lobby(addr, "test-tiny", &format!("P{i:02}")).await })
+            })
             .collect();
         let mut tokens = Vec::new();
         for a in arrivals {
@@ -173,8 +187,13 @@ async fn sixty_arrivals_in_a_second_form_twenty_balanced_teams() {
         for t in &tokens {
             let s = state(addr, "test-tiny", t).await;
             assert_eq!(s["phase"], "mission", "{s}");
-            let seats = teams.entry(s["team"].as_str().unwrap().to_string()).or_default();
-            assert!(seats.insert(s["seat"].as_u64().unwrap()), "two people in one seat: {s}");
+            let seats = teams
+                .entry(s["team"].as_str().unwrap().to_string())
+                .or_default();
+            assert!(
+                seats.insert(s["seat"].as_u64().unwrap()),
+                "two people in one seat: {s}"
+            );
         }
         assert_eq!(teams.len(), 20, "{teams:?}");
         assert!(teams.values().all(|s| s.len() == 3), "{teams:?}");
@@ -185,14 +204,26 @@ async fn sixty_arrivals_in_a_second_form_twenty_balanced_teams() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|c| (c["condition"].as_str().unwrap().to_string(), c["teams"].as_u64().unwrap()))
+            .map(|c| {
+                (
+                    c["condition"].as_str().unwrap().to_string(),
+                    c["teams"].as_u64().unwrap(),
+                )
+            })
             .collect();
-        assert_eq!(per, [("advisor".to_string(), 10), ("none".to_string(), 10)], "{o}");
+        assert_eq!(
+            per,
+            [("advisor".to_string(), 10), ("none".to_string(), 10)],
+            "{o}"
+        );
         // The manifest: each participant in exactly one session.
         let (status, m) = call(addr, "GET", "/api/admin/studies/test-tiny/manifest", None).await;
         assert_eq!(status, 200, "{m}");
         let rows = m["rows"].as_array().unwrap();
-        let people: BTreeSet<&str> = rows.iter().map(|r| r["pseudonym"].as_str().unwrap()).collect();
+        let people: BTreeSet<&str> = rows
+            .iter()
+            .map(|r| r["pseudonym"].as_str().unwrap())
+            .collect();
         assert_eq!((rows.len(), people.len()), (60, 60), "{m}");
         srv.abort();
     }
@@ -218,12 +249,26 @@ async fn a_participant_goes_from_arrival_to_their_code_once() {
         assert!(!c.to_string().contains("\"answer\""), "{c}");
         let (token, _) = arrive(addr, "test-tiny", "ALICE").await;
         // A wrong answer is counted; the right one passes.
-        let mut phase = state(addr, "test-tiny", &token).await["phase"].as_str().unwrap().to_string();
+        let mut phase = state(addr, "test-tiny", &token).await["phase"]
+            .as_str()
+            .unwrap()
+            .to_string();
         while phase != "lobby" && phase != "mission" {
             if phase == "quiz" {
-                let (status, v) = step(addr, "test-tiny", &token, "quiz", json!({ "medic": "The engineer" })).await;
+                let (status, v) = step(
+                    addr,
+                    "test-tiny",
+                    &token,
+                    "quiz",
+                    json!({ "medic": "The engineer" }),
+                )
+                .await;
                 assert_eq!(status, 200, "{v}");
-                assert_eq!((v["passed"].clone(), v["attempts_left"].clone()), (json!(false), json!(1)), "{v}");
+                assert_eq!(
+                    (v["passed"].clone(), v["attempts_left"].clone()),
+                    (json!(false), json!(1)),
+                    "{v}"
+                );
             }
             let (status, v) = step(addr, "test-tiny", &token, &phase, passing(&phase)).await;
             assert_eq!(status, 200, "{phase}: {v}");
@@ -234,7 +279,11 @@ async fn a_participant_goes_from_arrival_to_their_code_once() {
         })
         .await;
         let s = state(addr, "test-tiny", &token).await;
-        assert_eq!((s["index"].clone(), s["of"].clone()), (json!(0), json!(1)), "{s}");
+        assert_eq!(
+            (s["index"].clone(), s["of"].clone()),
+            (json!(0), json!(1)),
+            "{s}"
+        );
         assert!(s["resume"].as_str().is_some_and(|r| !r.is_empty()), "{s}");
         // The participant never connects: after the join timeout an AI plays
         // the seat, and the 60-step mission ends.
@@ -242,13 +291,23 @@ async fn a_participant_goes_from_arrival_to_their_code_once() {
             state(addr, "test-tiny", &token).await["phase"] == "survey"
         })
         .await;
-        let (status, v) = step(addr, "test-tiny", &token, "survey", json!({ "workload": 9, "advisor_seen": "no" })).await;
+        let (status, v) = step(
+            addr,
+            "test-tiny",
+            &token,
+            "survey",
+            json!({ "workload": 9, "advisor_seen": "no" }),
+        )
+        .await;
         assert_eq!(status, 400, "{v}");
         assert!(v.to_string().contains("workload"), "{v}");
         let (status, v) = step(addr, "test-tiny", &token, "survey", passing("survey")).await;
         assert_eq!(status, 200, "{v}");
-        assert_eq!((v["phase"].clone(), v["outcome"].clone(), v["code"].clone()),
-            (json!("done"), json!("completed"), json!("TINY-COMPLETED")), "{v}");
+        assert_eq!(
+            (v["phase"].clone(), v["outcome"].clone(), v["code"].clone()),
+            (json!("done"), json!("completed"), json!("TINY-COMPLETED")),
+            "{v}"
+        );
         // On disk: the session's log, the survey in the manifest.
         let (_, m) = call(addr, "GET", "/api/admin/studies/test-tiny/manifest", None).await;
         let row = &m["rows"][0];
@@ -257,15 +316,24 @@ async fn a_participant_goes_from_arrival_to_their_code_once() {
         let log = dir.path().join(row["log_file"].as_str().unwrap());
         let text = std::fs::read_to_string(&log).unwrap();
         let last = text.lines().last().unwrap_or("");
-        assert!(last.contains(r#""sub_type":"stop""#), "{}: {last}", log.display());
+        assert!(
+            last.contains(r#""sub_type":"stop""#),
+            "{}: {last}",
+            log.display()
+        );
         assert!(!text.contains("ALICE"), "the platform id reached the log");
         // Back again: the same code, the same token, nothing run again.
         let (again, s) = arrive(addr, "test-tiny", "ALICE").await;
         assert_eq!(again, token);
-        assert_eq!((s["phase"].clone(), s["code"].clone()), (json!("done"), json!("TINY-COMPLETED")), "{s}");
+        assert_eq!(
+            (s["phase"].clone(), s["code"].clone()),
+            (json!("done"), json!("TINY-COMPLETED")),
+            "{s}"
+        );
         assert_eq!(overview(addr).await["teams"], 1);
         // The platform id is in the pseudonym file only.
-        let mapping = std::fs::read_to_string(dir.path().join("studies/test-tiny/pseudonyms.jsonl")).unwrap();
+        let mapping =
+            std::fs::read_to_string(dir.path().join("studies/test-tiny/pseudonyms.jsonl")).unwrap();
         assert!(mapping.contains("ALICE"), "{mapping}");
         srv.abort();
     }
@@ -286,34 +354,67 @@ async fn each_early_outcome_has_its_own_code_and_bad_calls_name_the_field() {
         let addr = srv.addr;
         let done = async |token: &str| {
             let s = state(addr, "test-tiny", token).await;
-            (s["outcome"].as_str().unwrap_or("").to_string(), s["code"].as_str().unwrap_or("").to_string())
+            (
+                s["outcome"].as_str().unwrap_or("").to_string(),
+                s["code"].as_str().unwrap_or("").to_string(),
+            )
         };
         // Ineligible at screening.
         let (t, _) = arrive(addr, "test-tiny", "YOUNG").await;
         step(addr, "test-tiny", &t, "screening", json!({ "adult": "no" })).await;
-        assert_eq!(done(&t).await, ("ineligible".into(), "TINY-INELIGIBLE".into()));
+        assert_eq!(
+            done(&t).await,
+            ("ineligible".into(), "TINY-INELIGIBLE".into())
+        );
         // Two wrong quiz answers.
         let (t, _) = arrive(addr, "test-tiny", "GUESS").await;
         for phase in ["screening", "consent", "check", "instructions"] {
-            assert_eq!(step(addr, "test-tiny", &t, phase, passing(phase)).await.0, 200);
+            assert_eq!(
+                step(addr, "test-tiny", &t, phase, passing(phase)).await.0,
+                200
+            );
         }
         for _ in 0..2 {
-            step(addr, "test-tiny", &t, "quiz", json!({ "medic": "The transporter" })).await;
+            step(
+                addr,
+                "test-tiny",
+                &t,
+                "quiz",
+                json!({ "medic": "The transporter" }),
+            )
+            .await;
         }
         assert_eq!(done(&t).await, ("failed_quiz".into(), "TINY-QUIZ".into()));
         // Alone in the lobby past its timeout, with no AI fill.
         let t = to_lobby(addr, "test-tiny", "ALONE").await;
-        until_within(20, "the lobby times out", async || done(&t).await.0 == "no_team").await;
+        until_within(20, "the lobby times out", async || {
+            done(&t).await.0 == "no_team"
+        })
+        .await;
         assert_eq!(done(&t).await.1, "TINY-NOTEAM");
         // Bad calls: 409 in the wrong phase, 400 naming the field, 404 unknown.
         let (t, _) = arrive(addr, "test-tiny", "ODD").await;
         let (status, v) = step(addr, "test-tiny", &t, "consent", json!({ "agree": true })).await;
         assert_eq!(status, 409, "{v}");
         assert_eq!(v["phase"], "screening", "{v}");
-        let (status, v) = step(addr, "test-tiny", &t, "screening", json!({ "adult": "perhaps" })).await;
+        let (status, v) = step(
+            addr,
+            "test-tiny",
+            &t,
+            "screening",
+            json!({ "adult": "perhaps" }),
+        )
+        .await;
         assert_eq!(status, 400, "{v}");
         assert!(v.to_string().contains("answers.adult"), "{v}");
-        let (status, v) = step(addr, "test-tiny", &t, "screening", json!({ "adult": "yes", "age": 30 })).await;
+        let (status, v) = step(
+            addr,
+            "test-tiny",
+            &t,
+            "screening",
+            json!({ "adult": "yes", "age": 30 }),
+        )
+        .await;
         assert_eq!(status, 400, "{v}");
         assert!(v.to_string().contains("answers.age"), "{v}");
         let (status, v) = post(addr, "/api/study/test-tiny/arrive", json!({ "pid": "a b" })).await;
@@ -323,11 +424,21 @@ async fn each_early_outcome_has_its_own_code_and_bad_calls_name_the_field() {
         assert_eq!(status, 400);
         let (status, _) = post(addr, "/api/study/nope/arrive", json!({ "pid": "X" })).await;
         assert_eq!(status, 404);
-        let (status, _) = call(addr, "GET", "/api/study/test-tiny/state?token=unknown", None).await;
+        let (status, _) = call(
+            addr,
+            "GET",
+            "/api/study/test-tiny/state?token=unknown",
+            None,
+        )
+        .await;
         assert_eq!(status, 404);
         // The server still serves: the overview counts every outcome once.
         let o = overview(addr).await;
-        assert_eq!(o["outcomes"], json!({ "failed_quiz": 1, "ineligible": 1, "no_team": 1 }), "{o}");
+        assert_eq!(
+            o["outcomes"],
+            json!({ "failed_quiz": 1, "ineligible": 1, "no_team": 1 }),
+            "{o}"
+        );
         assert_eq!(o["arrived"], 4, "{o}");
         srv.abort();
     }

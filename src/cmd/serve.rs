@@ -118,7 +118,9 @@ pub fn run(args: &ServeArgs) -> Result<()> {
                 println!("experimenter console: http://{addr}/admin#token={token}");
             }
             Some((_, false)) => {
-                println!("experimenter console: http://{addr}/admin#token=TOKEN (your --admin-token)");
+                println!(
+                    "experimenter console: http://{addr}/admin#token=TOKEN (your --admin-token)"
+                );
             }
             None => {}
         }
