@@ -13,9 +13,20 @@
 //! `--every K` keeps every K-th mission step (40: the 10 s window ends the
 //! forecasters read). `FILE.manifest.json` names the layout version, the
 //! feature names and every log with its seed and final score.
+//!
+//! A study archive (`NAME.tar.gz` from the experimenter console,
+//! docs/admin.md) is read directly, wherever a log may be named: its
+//! `sessions/*.jsonl` in the archive's order, each log's manifest entry
+//! then carrying the archive's columns of its session (`study`: condition,
+//! team, mission index, participants with their outcomes), and the `.npz`
+//! one more array, `condition` int32 [M] (an index into the manifest's
+//! `conditions`, -1 for a log from no archive).
+
+mod archive;
 
 use super::generate::parallel;
 use anyhow::{Context, Result, bail};
+use archive::StudyColumns;
 use clap::Args;
 use ndarray::{Array1, Array2};
 use ndarray_npy::NpzWriter;
@@ -28,7 +39,8 @@ use usar_core::log::{Data, parse_log};
 
 #[derive(Args, Debug)]
 pub struct FeaturesArgs {
-    /// Session logs, or directories of them (every `*.jsonl` inside, in name order).
+    /// Session logs, directories of them (every `*.jsonl` inside, in name
+    /// order), or study archives (`.tar.gz` from the experimenter console).
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
     /// The `.npz` file to write (its manifest goes beside it).
@@ -86,6 +98,15 @@ pub struct Skipped {
     error: String,
 }
 
+/// A log of the manifest, with its study archive's columns when it came from one.
+#[derive(Debug, Serialize)]
+struct ManifestLog<'a> {
+    #[serde(flatten)]
+    entry: &'a LogEntry,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    study: Option<&'a StudyColumns>,
+}
+
 #[derive(Debug, Serialize)]
 struct Manifest<'a> {
     features_version: u32,
@@ -93,7 +114,11 @@ struct Manifest<'a> {
     window_steps: u32,
     feature_names: [&'static str; N_FEATURES],
     source: &'a str,
-    logs: &'a [LogEntry],
+    /// The study conditions the `.npz`'s `condition` array indexes (only
+    /// when a study archive was read).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    conditions: Option<&'a [String]>,
+    logs: Vec<ManifestLog<'a>>,
     #[serde(skip_serializing_if = "<[_]>::is_empty")]
     skipped: &'a [Skipped],
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -107,37 +132,38 @@ pub fn run(args: &FeaturesArgs) -> Result<()> {
     if args.jobs == 0 {
         bail!("--jobs must be at least 1");
     }
-    let paths = log_paths(&args.logs)?;
-    let results = parallel(paths.len(), args.jobs, |k| {
-        Ok(read_one(&paths[k], args.every))
-    })?;
-    let (mut missions, mut entries, mut skipped) = (Vec::new(), Vec::new(), Vec::new());
-    for (path, r) in paths.iter().zip(results) {
+    let (inputs, mut skipped) = inputs(&args.logs)?;
+    let results = parallel(inputs.len(), args.jobs, |k| Ok(inputs[k].read(args.every)))?;
+    let (mut missions, mut entries, mut studies) = (Vec::new(), Vec::new(), Vec::new());
+    for (input, r) in inputs.iter().zip(results) {
         match r {
             Ok((entry, sampled)) => {
                 entries.push(entry);
                 missions.push(sampled);
+                studies.push(input.study().cloned());
             }
             Err(e) if args.skip_invalid => {
-                eprintln!("skipped {}: {e:#}", path.display());
+                eprintln!("skipped {}: {e:#}", input.label());
                 skipped.push(Skipped {
-                    path: path.display().to_string(),
+                    path: input.label(),
                     error: format!("{e:#}"),
                 });
             }
             Err(e) => bail!(
                 "{}: {e:#}\n(--skip-invalid leaves such logs out)",
-                path.display()
+                input.label()
             ),
         }
     }
     if missions.is_empty() {
         bail!("no log could be read");
     }
-    write(
+    let archived = inputs.iter().any(|i| i.study().is_some());
+    write_with(
         &args.out,
         &missions,
         &entries,
+        archived.then_some(studies.as_slice()),
         &skipped,
         args.every,
         "usar features",
@@ -155,8 +181,77 @@ pub fn run(args: &FeaturesArgs) -> Result<()> {
     Ok(())
 }
 
+/// One log to read: a file, or a member of a study archive.
+#[derive(Debug)]
+enum Input {
+    File(PathBuf),
+    Archived(archive::ArchivedLog),
+}
+
+impl Input {
+    /// What the manifest and the messages call it (`ARCHIVE:sessions/ID.jsonl`
+    /// for an archive's log).
+    fn label(&self) -> String {
+        match self {
+            Input::File(p) => p.display().to_string(),
+            Input::Archived(a) => format!("{}:{}", a.study.archive, a.member),
+        }
+    }
+
+    fn study(&self) -> Option<&StudyColumns> {
+        match self {
+            Input::File(_) => None,
+            Input::Archived(a) => Some(&a.study),
+        }
+    }
+
+    fn read(&self, every: u32) -> Result<(LogEntry, Sampled)> {
+        match self {
+            Input::File(p) => read_one(p, every),
+            Input::Archived(a) => read_text(&a.text, self.label(), every),
+        }
+    }
+}
+
+/// The logs named on the command line: directories expanded as
+/// [`log_paths`] does, study archives opened (their sessions without a log
+/// come back as skipped).
+fn inputs(args: &[PathBuf]) -> Result<(Vec<Input>, Vec<Skipped>)> {
+    let (mut out, mut skipped) = (Vec::new(), Vec::new());
+    for p in args {
+        if p.is_file() && archive::is_archive(p)? {
+            let a = archive::read(p)?;
+            for id in &a.missing {
+                let error = "the manifest names this session, but its log is not in the \
+                             archive (it was not on disk when the archive was made)";
+                eprintln!("{}: session {id}: {error}", p.display());
+                skipped.push(Skipped {
+                    path: format!("{}:sessions/{id}.jsonl", p.display()),
+                    error: error.to_string(),
+                });
+            }
+            if a.logs.is_empty() {
+                eprintln!(
+                    "{}: study {} has no session log in this archive",
+                    p.display(),
+                    a.study
+                );
+            }
+            out.extend(a.logs.into_iter().map(Input::Archived));
+        } else {
+            out.extend(
+                log_paths(std::slice::from_ref(p))?
+                    .into_iter()
+                    .map(Input::File),
+            );
+        }
+    }
+    Ok((out, skipped))
+}
+
 /// The logs named on the command line, directories expanded (sorted, so the
-/// file's order does not depend on the file system).
+/// file's order does not depend on the file system). A study archive is
+/// refused with a clear message (`usar features` reads archives itself).
 pub fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in args {
@@ -171,6 +266,12 @@ pub fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 bail!("{}: no *.jsonl session logs inside", p.display());
             }
             out.extend(inside);
+        } else if p.is_file() && archive::is_archive(p)? {
+            bail!(
+                "{}: a study archive (.tar.gz); this command reads session logs or directories \
+                 of them (usar features reads archives; or tar -xzf it first)",
+                p.display()
+            );
         } else if p.exists() {
             out.push(p.clone());
         } else {
@@ -182,13 +283,18 @@ pub fn log_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
 
 pub fn read_one(path: &Path, every: u32) -> Result<(LogEntry, Sampled)> {
     let text = std::fs::read_to_string(path).context("cannot read the log")?;
-    let lines = parse_log(&text)?;
+    read_text(&text, path.display().to_string(), every)
+}
+
+/// The features of log text `text`, which the manifest calls `path`.
+fn read_text(text: &str, path: String, every: u32) -> Result<(LogEntry, Sampled)> {
+    let lines = parse_log(text)?;
     let f = from_log(&lines)?;
     let Some(Data::TrialStart(start)) = lines.first().map(|m| &m.data) else {
         bail!("the first line is not a trial start");
     };
     let entry = LogEntry {
-        path: path.display().to_string(),
+        path,
         trial_id: lines[0].msg.trial_id.clone(),
         mission: start.mission.clone(),
         seed: start.seeds.parent,
@@ -208,6 +314,40 @@ pub fn write(
     source: &str,
     generate: Option<&serde_json::Value>,
 ) -> Result<()> {
+    write_with(
+        out, missions, entries, None, skipped, every, source, generate,
+    )
+}
+
+/// [`write`], with each mission's study archive columns when a study archive
+/// was read (`studies[m]`: mission m's; `None` for a log from no archive),
+/// which adds the `condition` array and the manifest's `conditions`.
+#[allow(clippy::too_many_arguments)]
+fn write_with(
+    out: &Path,
+    missions: &[Sampled],
+    entries: &[LogEntry],
+    studies: Option<&[Option<StudyColumns>]>,
+    skipped: &[Skipped],
+    every: u32,
+    source: &str,
+    generate: Option<&serde_json::Value>,
+) -> Result<()> {
+    let mut conditions: Vec<String> = Vec::new();
+    let condition: Option<Array1<i32>> = studies.map(|st| {
+        st.iter()
+            .map(|s| match s.as_ref().and_then(|s| s.condition.as_ref()) {
+                Some(c) => {
+                    let k = conditions.iter().position(|x| x == c).unwrap_or_else(|| {
+                        conditions.push(c.clone());
+                        conditions.len() - 1
+                    });
+                    k as i32
+                }
+                None => -1,
+            })
+            .collect()
+    });
     let rows: usize = missions.iter().map(|m| m.rows.len()).sum();
     let flat: Vec<f32> = missions
         .iter()
@@ -243,6 +383,9 @@ pub fn write(
     add("offsets", npz.add_array("offsets", &Array1::from(offsets)))?;
     let finals: Array1<f32> = missions.iter().map(|m| m.m1_final).collect();
     add("m1_final", npz.add_array("m1_final", &finals))?;
+    if let Some(c) = &condition {
+        add("condition", npz.add_array("condition", c))?;
+    }
     npz.finish()
         .with_context(|| format!("finishing {}", out.display()))?;
     let manifest = Manifest {
@@ -251,7 +394,15 @@ pub fn write(
         window_steps: WINDOW_STEPS,
         feature_names: FEATURE_NAMES,
         source,
-        logs: entries,
+        conditions: studies.map(|_| conditions.as_slice()),
+        logs: entries
+            .iter()
+            .enumerate()
+            .map(|(m, entry)| ManifestLog {
+                entry,
+                study: studies.and_then(|s| s.get(m)).and_then(Option::as_ref),
+            })
+            .collect(),
         skipped,
         generate,
     };
