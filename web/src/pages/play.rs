@@ -605,7 +605,7 @@ fn install(play: &Rc<RefCell<Play>>) {
     dom::on(LEAVE, "click", move |_| g.borrow_mut().leave());
     // The console counts the times the page was hidden (another tab, a
     // minimized window); a hidden page draws no frames, so it is told here.
-    let g = Rc::downgrade(&play);
+    let g = Rc::downgrade(play);
     if let Some(doc) = web_sys::window().and_then(|w| w.document()) {
         let cb = Closure::<dyn FnMut()>::new(move || {
             if let Some(g) = g.upgrade() {
