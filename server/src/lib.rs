@@ -28,9 +28,9 @@
 //! misbehaving client or session cannot stall another, and sessions shard
 //! across machines by team code (`docs/hosting.md`).
 
+mod admin;
 pub mod bench;
 pub mod client;
-mod admin;
 mod conn;
 mod session;
 pub mod stats;

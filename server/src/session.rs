@@ -34,8 +34,8 @@ use tokio::time::{Interval, MissedTickBehavior};
 use usar_core::catalog::Catalog;
 use usar_core::grid::layout::{OBJECT, STATE};
 use usar_core::grid::{AgentInput, GridConfig, N_AGENTS};
-use usar_core::log::{LateInput, Message as LogLine, SeatReason, StopReason, VictimCounts};
 use usar_core::log::{INTERVENTION_DURATION_MS, Intervention, InterventionData};
+use usar_core::log::{LateInput, Message as LogLine, SeatReason, StopReason, VictimCounts};
 use usar_core::protocol::{
     ClientMsg, ErrorCode, FrameDelta, MAX_MESSAGE_BYTES, PROTOCOL_VERSION, QuickChatOption,
     SeatInfo, ServerMsg, TeamOptions,
@@ -172,7 +172,10 @@ pub enum AdminAction {
     /// Ends the mission now (stop reason `aborted`).
     End,
     /// A chat line from the experimenter that only seat `seat` sees.
-    Message { seat: usize, text: String },
+    Message {
+        seat: usize,
+        text: String,
+    },
     /// A Wizard-of-Oz intervention: delivered to `seats` like an advisor's
     /// and logged as one, from advisor `experimenter`.
     Intervene {
@@ -181,7 +184,9 @@ pub enum AdminAction {
         kind: String,
     },
     /// The person in `seat` is removed: an AI plays the seat for good.
-    Remove { seat: usize },
+    Remove {
+        seat: usize,
+    },
 }
 
 /// The advisor id of everything the experimenter sends by hand.
@@ -1427,7 +1432,9 @@ impl Session {
         }
         let everyone: Vec<usize> = (0..N_AGENTS).collect();
         match action {
-            AdminAction::Pause if self.console.paused => Err("the mission is paused already".into()),
+            AdminAction::Pause if self.console.paused => {
+                Err("the mission is paused already".into())
+            }
             AdminAction::Pause => {
                 self.by_hand("pause", "The experimenter paused the mission.", &everyone)?;
                 self.console.paused = true;
@@ -1473,7 +1480,10 @@ impl Session {
         if seat < N_AGENTS {
             Ok(())
         } else {
-            Err(format!("there is no seat {seat} (seats are 0 to {})", N_AGENTS - 1))
+            Err(format!(
+                "there is no seat {seat} (seats are 0 to {})",
+                N_AGENTS - 1
+            ))
         }
     }
 
@@ -1516,10 +1526,11 @@ impl Session {
                 message: "the experimenter has ended your part in this session".into(),
             };
             let _ = c.tx.try_send(text(&m));
-            let _ = c.tx.try_send(Message::Close(Some(axum::extract::ws::CloseFrame {
-                code: 1000,
-                reason: "removed by the experimenter".into(),
-            })));
+            let _ =
+                c.tx.try_send(Message::Close(Some(axum::extract::ws::CloseFrame {
+                    code: 1000,
+                    reason: "removed by the experimenter".into(),
+                })));
         }
         occ.last = None;
         occ.queue.clear();

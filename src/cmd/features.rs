@@ -185,7 +185,8 @@ pub fn run(args: &FeaturesArgs) -> Result<()> {
 #[derive(Debug)]
 enum Input {
     File(PathBuf),
-    Archived(archive::ArchivedLog),
+    // Boxed: an archived log carries its text and study metadata.
+    Archived(Box<archive::ArchivedLog>),
 }
 
 impl Input {
@@ -237,7 +238,7 @@ fn inputs(args: &[PathBuf]) -> Result<(Vec<Input>, Vec<Skipped>)> {
                     a.study
                 );
             }
-            out.extend(a.logs.into_iter().map(Input::Archived));
+            out.extend(a.logs.into_iter().map(|l| Input::Archived(Box::new(l))));
         } else {
             out.extend(
                 log_paths(std::slice::from_ref(p))?

@@ -102,7 +102,11 @@ fn one() -> u32 {
 pub struct Practice {
     #[serde(default = "training", deserialize_with = "mission")]
     pub mission: String,
-    #[serde(default, deserialize_with = "steps", skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "steps",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub mission_steps: Option<u32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed: Option<u32>,
@@ -506,7 +510,10 @@ impl StudyConfig {
                 return Err(at(
                     "quiz.pass",
                     "pass",
-                    format!("pass is 1 to the number of questions ({})", q.questions.len()),
+                    format!(
+                        "pass is 1 to the number of questions ({})",
+                        q.questions.len()
+                    ),
                 ));
             }
             if q.attempts == 0 {
@@ -528,9 +535,7 @@ impl StudyConfig {
                         "a choice question has options".into(),
                     ));
                 }
-                SurveyKind::Scale
-                    if !matches!((s.min, s.max), (Some(a), Some(b)) if a < b) =>
-                {
+                SurveyKind::Scale if !matches!((s.min, s.max), (Some(a), Some(b)) if a < b) => {
                     return Err(at(
                         &f("min"),
                         "kind",

@@ -7,7 +7,9 @@
 //! message naming the field; the server goes on serving.
 
 use super::config::{Outcome, RolePolicy, StudyConfig, SurveyKind};
-use super::{Inner, PARTICIPANT_COLS, Participant, StudyError, finish, next_phase, participant, roles};
+use super::{
+    Inner, PARTICIPANT_COLS, Participant, StudyError, finish, next_phase, participant, roles,
+};
 use crate::Shared;
 use axum::Router;
 use axum::body::Bytes;
@@ -46,7 +48,9 @@ enum ApiError {
 impl From<StudyError> for ApiError {
     fn from(e: StudyError) -> Self {
         match e {
-            StudyError::UnknownStudy(_) | StudyError::NotFound(_) => ApiError::NotFound(e.to_string()),
+            StudyError::UnknownStudy(_) | StudyError::NotFound(_) => {
+                ApiError::NotFound(e.to_string())
+            }
             StudyError::Bad(m) => ApiError::Bad(m),
             StudyError::Conflict(m) => ApiError::Conflict(json!({ "error": m })),
             StudyError::Db(e) => {
@@ -78,7 +82,10 @@ impl IntoResponse for ApiError {
 
 type ApiResult = Result<axum::Json<Value>, ApiError>;
 
-fn study<'a>(shared: &'a Shared, name: &str) -> Result<(&'a Arc<Inner>, &'a StudyConfig), ApiError> {
+fn study<'a>(
+    shared: &'a Shared,
+    name: &str,
+) -> Result<(&'a Arc<Inner>, &'a StudyConfig), ApiError> {
     shared.studies.get(name).map_err(ApiError::from)
 }
 
@@ -87,7 +94,10 @@ async fn page(State(shared): State<Arc<Shared>>, Path(name): Path<String>) -> Re
     if shared.studies.config(&name).is_none() {
         return (
             StatusCode::NOT_FOUND,
-            format!("There is no study called \"{}\" here. Check the link you were given.", clip(&name)),
+            format!(
+                "There is no study called \"{}\" here. Check the link you were given.",
+                clip(&name)
+            ),
         )
             .into_response();
     }
@@ -158,13 +168,19 @@ fn opt_string(m: &Map<String, Value>, field: &str, max: usize) -> Result<Option<
     match m.get(field) {
         None | Some(Value::Null) => Ok(None),
         Some(Value::String(s)) if s.chars().count() <= max => Ok(Some(s.clone())),
-        Some(Value::String(_)) => Err(ApiError::Bad(format!("{field} is at most {max} characters"))),
+        Some(Value::String(_)) => Err(ApiError::Bad(format!(
+            "{field} is at most {max} characters"
+        ))),
         Some(_) => Err(ApiError::Bad(format!("{field} is a string"))),
     }
 }
 
 /// `{pid, study_id?, session_id?}` → the participant's state and token.
-async fn arrive(State(shared): State<Arc<Shared>>, Path(name): Path<String>, body: Bytes) -> ApiResult {
+async fn arrive(
+    State(shared): State<Arc<Shared>>,
+    Path(name): Path<String>,
+    body: Bytes,
+) -> ApiResult {
     let (inner, c) = study(&shared, &name)?;
     let m = body_object(&body)?;
     let pid = opt_string(&m, "pid", MAX_PID)?.unwrap_or_default();
@@ -196,8 +212,16 @@ async fn arrive(State(shared): State<Arc<Shared>>, Path(name): Path<String>, bod
             // The mapping first: a participant in the database can always
             // be paid.
             inner
-                .record_mapping(&name, &pseudonym, &pid, study_id.as_deref(), session_id.as_deref())
-                .map_err(|e| ApiError::Internal(format!("the pseudonym file cannot be written: {e}")))?;
+                .record_mapping(
+                    &name,
+                    &pseudonym,
+                    &pid,
+                    study_id.as_deref(),
+                    session_id.as_deref(),
+                )
+                .map_err(|e| {
+                    ApiError::Internal(format!("the pseudonym file cannot be written: {e}"))
+                })?;
             let now = crate::unix_ms();
             let first = super::phases_before_lobby(c)[0];
             sqlx::query(
@@ -214,7 +238,11 @@ async fn arrive(State(shared): State<Arc<Shared>>, Path(name): Path<String>, bod
             if shared.config.verbose {
                 println!("study {name}: participant {pseudonym} arrived");
             }
-            participant(&find().await?.ok_or_else(|| ApiError::Internal("arrival lost".into()))?)?
+            participant(
+                &find()
+                    .await?
+                    .ok_or_else(|| ApiError::Internal("arrival lost".into()))?,
+            )?
         }
     };
     let mut s = inner.state(c, &p).await?;
@@ -233,7 +261,9 @@ async fn by_token(inner: &Inner, study: &str, token: &str) -> Result<Participant
     .bind(token)
     .fetch_optional(&inner.db.pool)
     .await?
-    .ok_or_else(|| ApiError::NotFound("this token is not known in this study; arrive again".into()))?;
+    .ok_or_else(|| {
+        ApiError::NotFound("this token is not known in this study; arrive again".into())
+    })?;
     Ok(participant(&r)?)
 }
 
@@ -249,7 +279,11 @@ async fn state(
 }
 
 /// `{token, phase, answers?}`: advances the phase named.
-async fn step(State(shared): State<Arc<Shared>>, Path(name): Path<String>, body: Bytes) -> ApiResult {
+async fn step(
+    State(shared): State<Arc<Shared>>,
+    Path(name): Path<String>,
+    body: Bytes,
+) -> ApiResult {
     let (inner, c) = study(&shared, &name)?;
     let m = body_object(&body)?;
     let token = opt_string(&m, "token", 64)?.unwrap_or_default();
@@ -297,7 +331,10 @@ fn answer_str<'a>(a: &'a Map<String, Value>, field: &str) -> Result<&'a str, Api
 
 fn no_unknown(a: &Map<String, Value>, known: &[&str]) -> Result<(), ApiError> {
     match a.keys().find(|k| !known.contains(&k.as_str())) {
-        Some(k) => Err(ApiError::Bad(format!("answers.{} is not a question here", clip(k)))),
+        Some(k) => Err(ApiError::Bad(format!(
+            "answers.{} is not a question here",
+            clip(k)
+        ))),
         None => Ok(()),
     }
 }
@@ -355,11 +392,13 @@ impl Inner {
                 s["of"] = json!(missions.len());
             }
             "done" => {
-                let r = sqlx::query("SELECT outcome, code FROM outcomes WHERE study = $1 AND pseudonym = $2")
-                    .bind(&c.name)
-                    .bind(&p.pseudonym)
-                    .fetch_optional(pool)
-                    .await?;
+                let r = sqlx::query(
+                    "SELECT outcome, code FROM outcomes WHERE study = $1 AND pseudonym = $2",
+                )
+                .bind(&c.name)
+                .bind(&p.pseudonym)
+                .fetch_optional(pool)
+                .await?;
                 let (outcome, code) = match r {
                     Some(r) => (
                         r.try_get::<String, _>("outcome")?,
@@ -402,7 +441,12 @@ impl Inner {
     }
 
     /// Ends `p`'s part with `outcome` (once).
-    async fn end_with(&self, c: &StudyConfig, p: &Participant, outcome: Outcome) -> Result<(), ApiError> {
+    async fn end_with(
+        &self,
+        c: &StudyConfig,
+        p: &Participant,
+        outcome: Outcome,
+    ) -> Result<(), ApiError> {
         let _g = self.db.lock.lock().await;
         let mut tx = self.db.pool.begin().await?;
         finish(&mut tx, c, &p.pseudonym, outcome).await?;
@@ -461,14 +505,20 @@ impl Inner {
                     Some(Value::Number(n)) => n.as_f64().filter(|x| x.is_finite() && *x >= 0.0),
                     _ => None,
                 }
-                .ok_or_else(|| ApiError::Bad("answers.latency_ms is a number of milliseconds, 0 or more".into()))?;
+                .ok_or_else(|| {
+                    ApiError::Bad(
+                        "answers.latency_ms is a number of milliseconds, 0 or more".into(),
+                    )
+                })?;
                 let device = json!({ "webgl2": webgl2, "webgpu": webgpu, "latency_ms": latency });
-                sqlx::query("UPDATE participants SET device = $3 WHERE study = $1 AND pseudonym = $2")
-                    .bind(&c.name)
-                    .bind(&p.pseudonym)
-                    .bind(device.to_string())
-                    .execute(&self.db.pool)
-                    .await?;
+                sqlx::query(
+                    "UPDATE participants SET device = $3 WHERE study = $1 AND pseudonym = $2",
+                )
+                .bind(&c.name)
+                .bind(&p.pseudonym)
+                .bind(device.to_string())
+                .execute(&self.db.pool)
+                .await?;
                 let graphics = webgl2 || webgpu || !c.check.require_graphics;
                 let fast = c.check.max_latency_ms.is_none_or(|m| latency <= m);
                 extra.insert("check_passed".into(), json!(graphics && fast));
@@ -487,7 +537,10 @@ impl Inner {
                 Ok(())
             }
             "quiz" => {
-                let q = c.quiz.as_ref().ok_or_else(|| ApiError::Internal("no quiz".into()))?;
+                let q = c
+                    .quiz
+                    .as_ref()
+                    .ok_or_else(|| ApiError::Internal("no quiz".into()))?;
                 let ids: Vec<&str> = q.questions.iter().map(|x| x.id.as_str()).collect();
                 no_unknown(a, &ids)?;
                 let mut correct = 0;
@@ -547,7 +600,11 @@ impl Inner {
                 if !roles().iter().any(|r| r.name() == role) {
                     return Err(ApiError::Bad(format!(
                         "answers.role is one of {}",
-                        roles().iter().map(|r| r.name()).collect::<Vec<_>>().join(", ")
+                        roles()
+                            .iter()
+                            .map(|r| r.name())
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     )));
                 }
                 sqlx::query(
@@ -582,7 +639,12 @@ impl Inner {
 
     /// Checks and commits the survey with the `completed` outcome, in one
     /// transaction: the code is shown only once both are on disk.
-    async fn survey(&self, c: &StudyConfig, p: &Participant, a: &Map<String, Value>) -> Result<(), ApiError> {
+    async fn survey(
+        &self,
+        c: &StudyConfig,
+        p: &Participant,
+        a: &Map<String, Value>,
+    ) -> Result<(), ApiError> {
         let ids: Vec<&str> = c.survey.iter().map(|q| q.id.as_str()).collect();
         no_unknown(a, &ids)?;
         let mut kept = Map::new();
@@ -629,7 +691,9 @@ impl Inner {
         .execute(&mut *tx)
         .await?;
         if moved.rows_affected() == 0 {
-            return Err(ApiError::Conflict(json!({ "error": "you are not in the survey" })));
+            return Err(ApiError::Conflict(
+                json!({ "error": "you are not in the survey" }),
+            ));
         }
         sqlx::query(
             "INSERT INTO survey_answers (study, pseudonym, answers, at_ms) VALUES ($1, $2, $3, $4) \

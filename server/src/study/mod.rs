@@ -36,8 +36,8 @@ pub use config::{Outcome, RolePolicy, StudyConfig};
 pub(crate) use http::routes;
 use serde::Serialize;
 use serde_json::{Value, json};
-use sqlx::Row;
 use sqlx::AnyConnection;
+use sqlx::Row;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -559,7 +559,10 @@ impl Studies {
         {
             let p: String = r.try_get("pseudonym")?;
             let a: String = r.try_get("answers")?;
-            surveys.insert(p, serde_json::from_str::<Value>(&a).unwrap_or(Value::String(a)));
+            surveys.insert(
+                p,
+                serde_json::from_str::<Value>(&a).unwrap_or(Value::String(a)),
+            );
         }
         let rows = sqlx::query(
             "SELECT s.id AS id, s.team AS team, t.condition AS condition, s.mission AS mission, \
@@ -607,21 +610,23 @@ impl Studies {
         let _g = db.lock.lock().await;
         let mut tx = db.pool.begin().await?;
         db.lock_study(&mut tx, study).await?;
-        let exists = sqlx::query("SELECT phase FROM participants WHERE study = $1 AND pseudonym = $2")
-            .bind(study)
-            .bind(pseudonym)
-            .fetch_optional(&mut *tx)
-            .await?;
+        let exists =
+            sqlx::query("SELECT phase FROM participants WHERE study = $1 AND pseudonym = $2")
+                .bind(study)
+                .bind(pseudonym)
+                .fetch_optional(&mut *tx)
+                .await?;
         if exists.is_none() {
             return Err(StudyError::NotFound(format!(
                 "no participant `{pseudonym}` in study `{study}`"
             )));
         }
-        if let Some(r) = sqlx::query("SELECT outcome FROM outcomes WHERE study = $1 AND pseudonym = $2")
-            .bind(study)
-            .bind(pseudonym)
-            .fetch_optional(&mut *tx)
-            .await?
+        if let Some(r) =
+            sqlx::query("SELECT outcome FROM outcomes WHERE study = $1 AND pseudonym = $2")
+                .bind(study)
+                .bind(pseudonym)
+                .fetch_optional(&mut *tx)
+                .await?
         {
             let o: String = r.try_get("outcome")?;
             return Err(StudyError::Conflict(format!(
@@ -644,11 +649,16 @@ impl Studies {
         if let Some(id) = &session
             && let Some(shared) = inner.shared.upgrade()
         {
-            let h = shared.registry.lock().expect("registry lock").ids.get(id).cloned();
+            let h = shared
+                .registry
+                .lock()
+                .expect("registry lock")
+                .ids
+                .get(id)
+                .cloned();
             if let Some(h) = h {
-                let _ = h
-                    .tx
-                    .send(Event::Remove {
+                let _ =
+                    h.tx.send(Event::Remove {
                         pid: pseudonym.to_string(),
                     })
                     .await;
@@ -746,7 +756,11 @@ impl Inner {
         study_id: Option<&str>,
         session_id: Option<&str>,
     ) -> std::io::Result<()> {
-        let path = self.data.join("studies").join(study).join("pseudonyms.jsonl");
+        let path = self
+            .data
+            .join("studies")
+            .join(study)
+            .join("pseudonyms.jsonl");
         let mut o = std::fs::OpenOptions::new();
         o.append(true).create(true);
         #[cfg(unix)]
@@ -805,11 +819,13 @@ impl Inner {
             for r in rows {
                 let id: String = r.try_get("id")?;
                 let team: String = r.try_get("team")?;
-                sqlx::query("UPDATE sessions SET state = 'interrupted', ended_ms = $2 WHERE id = $1")
-                    .bind(&id)
-                    .bind(now)
-                    .execute(&mut *tx)
-                    .await?;
+                sqlx::query(
+                    "UPDATE sessions SET state = 'interrupted', ended_ms = $2 WHERE id = $1",
+                )
+                .bind(&id)
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
                 sqlx::query("UPDATE teams SET state = 'interrupted' WHERE id = $1")
                     .bind(&team)
                     .execute(&mut *tx)
@@ -869,7 +885,8 @@ impl Inner {
             .bind(name)
             .fetch_all(&mut *tx)
             .await?;
-            let waiting: Vec<Participant> = rows.iter().map(participant).collect::<Result<_, _>>()?;
+            let waiting: Vec<Participant> =
+                rows.iter().map(participant).collect::<Result<_, _>>()?;
             if waiting.is_empty() {
                 return Ok(());
             }
@@ -916,10 +933,12 @@ impl Inner {
     ) -> Result<NewSession> {
         // The condition with fewest teams (the first of them in the file).
         let mut counts: BTreeMap<String, i64> = BTreeMap::new();
-        for r in sqlx::query("SELECT condition, COUNT(*) AS n FROM teams WHERE study = $1 GROUP BY condition")
-            .bind(&c.name)
-            .fetch_all(&mut *tx)
-            .await?
+        for r in sqlx::query(
+            "SELECT condition, COUNT(*) AS n FROM teams WHERE study = $1 GROUP BY condition",
+        )
+        .bind(&c.name)
+        .fetch_all(&mut *tx)
+        .await?
         {
             counts.insert(r.try_get("condition")?, r.try_get("n")?);
         }
@@ -993,9 +1012,7 @@ impl Inner {
                 token: resume,
             });
         }
-        let s = self
-            .insert_session(tx, &team, 0, &missions[0], now)
-            .await?;
+        let s = self.insert_session(tx, &team, 0, &missions[0], now).await?;
         fn shown(s: &Option<ReservedSeat>) -> &str {
             s.as_ref().map_or("AI", |s| s.pid.as_str())
         }
@@ -1063,15 +1080,15 @@ impl Inner {
             mission_steps: c.mission_steps,
             ..TeamOptions::default()
         };
-        let mut setup = match Setup::from_options(Some(&options), c.speed.max(shared.config.max_speed))
-        {
-            Ok(s) => s,
-            Err(e) => {
-                // Checked when the study was read; cannot happen.
-                eprintln!("study {}: session {}: {e}", c.name, s.id);
-                return;
-            }
-        };
+        let mut setup =
+            match Setup::from_options(Some(&options), c.speed.max(shared.config.max_speed)) {
+                Ok(s) => s,
+                Err(e) => {
+                    // Checked when the study was read; cannot happen.
+                    eprintln!("study {}: session {}: {e}", c.name, s.id);
+                    return;
+                }
+            };
         setup.advisor = c
             .condition(&s.condition)
             .and_then(|k| shared.config.advisor_for(k.advisor));
