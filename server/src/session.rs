@@ -200,6 +200,9 @@ const RECENT_INTERVENTIONS: usize = 30;
 pub struct Detail {
     pub paused: bool,
     pub speed: u32,
+    /// The advisor condition the trial runs: `on`, `rules` or `off` (a
+    /// study condition's, or the server's).
+    pub advisor: &'static str,
     /// The latest tick's lateness (ms; the worst of the last half second).
     pub tick_lag_ms: u32,
     pub players: Vec<PlayerStatus>,
@@ -1584,6 +1587,13 @@ impl Session {
         let d = Detail {
             paused: self.console.paused,
             speed: self.setup.speed,
+            advisor: self
+                .setup
+                .advisor
+                .as_ref()
+                .unwrap_or(&self.shared.config.advisor)
+                .mode
+                .name(),
             tick_lag_ms: std::mem::take(&mut self.console.lag_ms),
             players,
             delivered: self.console.delivered,

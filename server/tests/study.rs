@@ -443,3 +443,65 @@ async fn each_early_outcome_has_its_own_code_and_bad_calls_name_the_field() {
         srv.abort();
     }
 }
+
+/// A team plays its order's missions one after another, each session runs
+/// the advisor of the team's condition, and the survey follows the last.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_team_plays_its_missions_in_order_with_its_conditions_advisor() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = tiny(|c| {
+        c.people = 1;
+        c.join_timeout_s = 1;
+        c.practice = None;
+        c.missions = vec![vec!["saturn-a".into(), "saturn-b".into()]];
+    });
+    let srv = server(dir.path(), None, study).await;
+    let addr = srv.addr;
+    let a = to_lobby(addr, "test-tiny", "ANN").await;
+    let b = to_lobby(addr, "test-tiny", "BEN").await;
+    // Seen while playing: (participant, mission index, mission) and each
+    // live session's (condition, advisor).
+    let mut played = BTreeSet::new();
+    let mut advisors = BTreeSet::new();
+    until_within(90, "both reach the survey", async || {
+        let mut surveys = 0;
+        for (who, t) in [("ANN", &a), ("BEN", &b)] {
+            let s = state(addr, "test-tiny", t).await;
+            match s["phase"].as_str() {
+                Some("mission") => {
+                    played.insert((who, s["index"].as_u64().unwrap(), s["mission"].to_string()));
+                }
+                Some("survey") => surveys += 1,
+                _ => {}
+            }
+        }
+        let (_, list) = call(addr, "GET", "/api/admin/sessions", None).await;
+        for s in list.as_array().unwrap() {
+            let condition = s["study"]["condition"].as_str().unwrap_or("").to_string();
+            advisors.insert((condition, s["advisor"].as_str().unwrap_or("").to_string()));
+        }
+        surveys == 2
+    })
+    .await;
+    for who in ["ANN", "BEN"] {
+        let seen: Vec<(u64, &str)> = played
+            .iter()
+            .filter(|p| p.0 == who)
+            .map(|p| (p.1, p.2.as_str()))
+            .collect();
+        assert_eq!(
+            seen,
+            [(0, "\"saturn-a\""), (1, "\"saturn-b\"")],
+            "{who}: {played:?}"
+        );
+    }
+    let want: BTreeSet<(String, String)> = [("advisor", "rules"), ("none", "off")]
+        .iter()
+        .map(|(c, a)| (c.to_string(), a.to_string()))
+        .collect();
+    assert_eq!(advisors, want);
+    // Four sessions in the manifest: two missions for each participant.
+    let (_, m) = call(addr, "GET", "/api/admin/studies/test-tiny/manifest", None).await;
+    assert_eq!(m["sessions"].as_array().unwrap().len(), 4, "{m}");
+    srv.abort();
+}
