@@ -646,7 +646,8 @@ function renderSession(s) {
   setText(v.lag, `tick lag ${s.tick_lag_ms} ms`);
   v.lag.dataset.ms = s.tick_lag_ms;
   const st = s.study;
-  setText(v.study, st ? `study ${st.study}, condition ${st.condition}, mission ${st.index + 1} of ${st.of}` : `${s.people} people, ${s.connected} connected`);
+  const advisor = s.advisor ? `, advisor ${s.advisor}` : '';
+  setText(v.study, (st ? `study ${st.study}, condition ${st.condition}, mission ${st.index + 1} of ${st.of}` : `${s.people} people, ${s.connected} connected`) + advisor);
   if (v.watch.getAttribute('href') !== s.watch) v.watch.href = s.watch;
   v.pause.textContent = s.paused ? 'Resume' : 'Pause';
   v.pause.disabled = s.state !== 'running';
