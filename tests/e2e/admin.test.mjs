@@ -219,7 +219,7 @@ test('the console lists a live study session and controls it, and downloads its 
   assert.match(await adaRow.locator('.behind').textContent(), /^\d+$/);
   assert.match(await adaRow.locator('.focus').textContent(), /^\d+/);
   console.log('Ada in the console:', (await adaRow.innerText()).replace(/\s+/g, ' '));
-  assert.match(await session.locator('.study').textContent(), /condition advisor/);
+  assert.match(await session.locator('.study').textContent(), /condition advisor\b.*, advisor rules$/);
   assert.match(await session.locator('.clock').textContent(), /^step \d+ \(\d+:\d\d of mission time/);
   // The study: counts per condition and its session.
   const st = page.locator(`.study[data-study="${STUDY}"]`);
