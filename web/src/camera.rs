@@ -42,29 +42,7 @@ pub fn perspective_h(hfov: f32, aspect: f32, near: f32, far: f32) -> Mat4 {
 /// View matrix of an eye at `eye` looking along heading `yaw` (radians; 0 = north = −z,
 /// π/2 = east = +x), level.
 pub fn fps_view(eye: [f32; 3], yaw: f32) -> Mat4 {
-    let f = [yaw.sin(), 0.0, -yaw.cos()];
-    // right = f × up
-    let r = [-f[2], 0.0, f[0]];
-    let u = [0.0, 1.0, 0.0];
-    let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    [
-        r[0],
-        u[0],
-        -f[0],
-        0.0, //
-        r[1],
-        u[1],
-        -f[1],
-        0.0, //
-        r[2],
-        u[2],
-        -f[2],
-        0.0, //
-        -dot(r, eye),
-        -dot(u, eye),
-        dot(f, eye),
-        1.0,
-    ]
+    look_view(eye, yaw, 0.0)
 }
 
 /// View matrix of an eye at `eye` looking along heading `yaw` (as
