@@ -617,6 +617,13 @@ impl Session {
         occ.queue.clear();
         occ.gone = true;
         occ.removed = true;
+        self.leave_to_ai(i);
+        self.broadcast_lobby();
+    }
+
+    /// Seat `i`'s person has left the running trial for good: a planning
+    /// agent plays the seat from now on (both logged).
+    fn leave_to_ai(&mut self, i: usize) {
         if let Some(trial) = self.trial.as_mut()
             && self.ended.is_none()
         {
@@ -627,7 +634,6 @@ impl Session {
             let _ = trial.seat_left(i, now);
             self.write_pending();
         }
-        self.broadcast_lobby();
     }
 
     fn lobby_open(&self) -> bool {
@@ -1541,15 +1547,8 @@ impl Session {
         occ.away_since.get_or_insert_with(Instant::now);
         if self.lobby_open() {
             self.seats[seat] = None;
-        } else if let Some(trial) = self.trial.as_mut()
-            && self.ended.is_none()
-        {
-            let now = crate::unix_ms();
-            if trial.seats()[seat].is_human() {
-                let _ = trial.set_seat(seat, Seat::Planner, SeatReason::Disconnected, now);
-            }
-            let _ = trial.seat_left(seat, now);
-            self.write_pending();
+        } else {
+            self.leave_to_ai(seat);
         }
         self.broadcast_lobby();
         self.update_status();
