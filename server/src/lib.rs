@@ -377,7 +377,8 @@ pub(crate) fn spawn_session(
     setup: session::Setup,
 ) -> session::Handle {
     let (tx, rx) = mpsc::channel(session::INBOX);
-    let h = session::Handle::new(team.to_string(), id, setup.mission.clone(), tx);
+    let advisor = setup.advisor_in(&shared.config).mode.name();
+    let h = session::Handle::new(team.to_string(), id, setup.mission.clone(), advisor, tx);
     reg.teams.insert(team.to_string(), h.clone());
     reg.ids.insert(h.id.clone(), h.clone());
     tokio::spawn(session::run(shared.clone(), h.clone(), setup, rx));

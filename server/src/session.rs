@@ -293,7 +293,14 @@ pub struct Status {
 }
 
 impl Handle {
-    pub fn new(team: String, id: String, mission: String, tx: mpsc::Sender<Event>) -> Handle {
+    /// `advisor` is the advisor's name, shown before the first refresh.
+    pub fn new(
+        team: String,
+        id: String,
+        mission: String,
+        advisor: &'static str,
+        tx: mpsc::Sender<Event>,
+    ) -> Handle {
         let status = Status {
             session: id.clone(),
             team: team.clone(),
@@ -309,7 +316,10 @@ impl Handle {
             team,
             tx,
             status: Arc::new(Mutex::new(status)),
-            detail: Arc::default(),
+            detail: Arc::new(Mutex::new(Detail {
+                advisor,
+                ..Detail::default()
+            })),
         }
     }
 
@@ -345,6 +355,11 @@ pub struct Setup {
 }
 
 impl Setup {
+    /// The advisor this trial runs: its own, or else the server's.
+    pub fn advisor_in<'a>(&'a self, config: &'a crate::Config) -> &'a crate::AdvisorSource {
+        self.advisor.as_ref().unwrap_or(&config.advisor)
+    }
+
     pub fn from_options(o: Option<&TeamOptions>, max_speed: u32) -> Result<Setup, String> {
         let d = TeamOptions::default();
         let o = o.unwrap_or(&d);
@@ -1035,11 +1050,7 @@ impl Session {
         };
         // The advisor's interventions reach their receivers' frames and the
         // log, and its held-back candidates the log only.
-        let advisor = self
-            .setup
-            .advisor
-            .as_ref()
-            .unwrap_or(&self.shared.config.advisor);
+        let advisor = self.setup.advisor_in(&self.shared.config);
         if let Some(engine) = advisor.engine() {
             trial.add_advisor(Box::new(engine));
         }
@@ -1586,13 +1597,7 @@ impl Session {
         let d = Detail {
             paused: self.console.paused,
             speed: self.setup.speed,
-            advisor: self
-                .setup
-                .advisor
-                .as_ref()
-                .unwrap_or(&self.shared.config.advisor)
-                .mode
-                .name(),
+            advisor: self.setup.advisor_in(&self.shared.config).mode.name(),
             tick_lag_ms: std::mem::take(&mut self.console.lag_ms),
             players,
             delivered: self.console.delivered,
