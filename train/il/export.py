@@ -51,6 +51,21 @@ def golden_obs(config: dict, seed: int, n: int) -> np.ndarray:
     return np.stack(got[:n]).astype(np.float32)
 
 
+def comparison(results: Path | None, config_name: str) -> dict | None:
+    """This configuration's final M1 per method from il-results.json (``il.plots``)."""
+    if results is None:
+        return None
+    for row in json.loads(results.read_text()):
+        if row["config"] == config_name:
+            out = {k: {"m1": v["final"]["m1"], **({"m1_greedy": v["greedy"]["m1"]} if v.get("greedy") else {}),
+                       "seed": v["seed"], "updates": v.get("updates"), "budget": v.get("budget"), "budget_unit": v.get("budget_unit")}
+                   for k, v in row.items() if isinstance(v, dict) and "final" in v}
+            if row.get("expert"):
+                out["expert"] = {"m1": row["expert"]["m1"], "episodes": row["expert"]["episodes"]}
+            return {"source": str(results.name), "config": config_name, "methods": out}
+    return None
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--run", type=Path, required=True)
@@ -98,6 +113,16 @@ def main(argv=None) -> None:
                      "seed": metrics["seed"], "wall_s": metrics["wall_s"], "args": metrics["args"]},
         "metrics": {"eval_episodes": 10, "eval_seed": metrics["eval_seed"], **{k: final[k] for k in final if isinstance(final[k], dict)},
                     "onnxruntime_max_error": worst},
+        # Added fields: the budget, the greedy (argmax) evaluation of the same
+        # episodes, the validation fit, and the other methods on this configuration.
+        "budget": {"updates": metrics.get("updates", metrics.get("batches")), "samples": metrics.get("samples"),
+                   "steps": metrics.get("steps"), "init": metrics.get("init"), "prior": metrics.get("prior"),
+                   "data_episodes": metrics.get("data_episodes"), "data_seed": metrics.get("data_seed"),
+                   "split_seed": metrics.get("split_seed"),
+                   "wall_s_total": round(metrics["wall_s"] + ((metrics.get("prior") or {}).get("wall_s") or 0), 1)},
+        "metrics_greedy": metrics.get("greedy"),
+        "validation": {k: final[k] for k in ("val_nll", "val_acc", "train_nll", "train_acc") if k in final},
+        "comparison": comparison(a.results, metrics["config_name"]),
         "golden_vectors": len(x),
         "torch_version": torch.__version__,
         "opset": OPSET,

@@ -102,25 +102,54 @@ def main(argv=None) -> None:
     fig.tight_layout()
     fig.savefig(a.figures / "fig5.5-rl-vs-il.png", dpi=90)
     plt.close(fig)
+    # Behaviour cloning's curves: training and validation NLL, validation
+    # accuracy and evaluation M1 against updates (BC and its continuation).
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.3))
+    for j, c in enumerate(CONFIGS):
+        for kind, ls in (("bc", ":"), ("bc-long", "-")):
+            m = runs.get((kind, c))
+            if not m:
+                continue
+            ev = m["evals"]
+            x = [e["updates"] for e in ev]
+            lab = f"{NAMES[c]} ({KIND[kind]})"
+            axes[0].plot(x, [e["val_nll"] for e in ev], ls, marker="o", ms=3, color=f"C{j}", label=lab)
+            tr = [(e["updates"], e["train_nll"]) for e in ev if "train_nll" in e and e["train_nll"] == e["train_nll"]]
+            if tr:
+                axes[0].plot(*zip(*tr), "--", color=f"C{j}", alpha=0.6, label=f"{NAMES[c]} training NLL")
+            axes[1].plot(x, [e["val_acc"] for e in ev], ls, marker="o", ms=3, color=f"C{j}", label=lab)
+            axes[2].plot(x, [e["m1"]["mean"] for e in ev], ls, marker="o", ms=3, color=f"C{j}", label=lab)
+            axes[2].fill_between(x, [e["m1"]["lo"] for e in ev], [e["m1"]["hi"] for e in ev], color=f"C{j}", alpha=0.15)
+    for ax, t in zip(axes, ("NLL (validation solid, training dashed)", "validation accuracy", "evaluation M1 (sampled)")):
+        ax.set_title(t, fontsize=9)
+        ax.set_xlabel("updates of 200 pairs")
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=6)
+    fig.suptitle("Behaviour cloning on the top-left region: fit against updates (5 held-out episodes; M1 over 10 episodes, 95% bootstrap)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(a.figures / "fig-bc-curves.png", dpi=90)
+    plt.close(fig)
     for c in CONFIGS:
         row = {"config": c}
         for kind in ("rl", "bc", "bc-long", "ft"):
             m = runs.get((kind, c))
             if m:
                 row[kind] = {"seed": m["seed"], "eval_seed": m["eval_seed"], "wall_s": m["wall_s"],
-                             "budget": m.get("steps", m.get("samples")), "budget_unit": "joint steps" if kind != "bc" else "samples",
+                             "budget": m.get("steps", m.get("samples")), "budget_unit": "samples" if kind.startswith("bc") else "joint steps",
                              "updates": m.get("updates", m.get("batches")), "final": m["evals"][-1],
-                             "data_seed": m.get("data_seed")}
+                             "data_seed": m.get("data_seed"), "greedy": m.get("greedy"), "init": m.get("init"),
+                             "prior": m.get("prior"), "run_updates": m.get("run_updates")}
         row["expert"] = experts[c]
         table.append(row)
     (a.results / "il-results.json").write_text(json.dumps(table, indent=1))
-    lines = ["| configuration | expert M1 (dataset) | online RL M1 | BC M1 | BC longer M1 | BC + RL M1 | BC val. accuracy |", "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| configuration | expert M1 (dataset) | online RL M1 | BC M1 | BC longer M1 | BC longer M1, greedy | BC + RL M1 | BC val. accuracy |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     fmt = lambda s: f"{s['mean']:.1f} [{s['lo']:.1f}, {s['hi']:.1f}]" if s else "–"  # noqa: E731
     for r in table:
         g = lambda k: r[k]["final"]["m1"] if k in r else None  # noqa: E731
         acc = [f"{r[k]['final']['val_acc']:.3f}" for k in ("bc", "bc-long") if k in r]
         lines.append(f"| {NAMES[r['config']]} | {fmt(r['expert']['m1'] if r['expert'] else None)} | {fmt(g('rl'))} | {fmt(g('bc'))} | "
-                     f"{fmt(g('bc-long'))} | {fmt(g('ft'))} | {' / '.join(acc) or '–'} |")
+                     f"{fmt(g('bc-long'))} | {fmt(r['bc-long']['greedy']['m1'] if r.get('bc-long', {}).get('greedy') else None)} | {fmt(g('ft'))} | {' / '.join(acc) or '–'} |")
     (a.results / "il-results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

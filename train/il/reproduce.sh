@@ -12,18 +12,26 @@
 #
 # Environment: EPISODES (expert episodes per configuration, default 150;
 # the thesis used 2000), BC (behaviour-cloning updates of 200 samples,
-# default 150), RL (joint env steps of online RL, default 10000), FT (of
-# the BC policy's fine-tuning by online RL, default 2500), JOBS (configurations in parallel, default 4), VENV,
-# CARGO_TARGET_DIR, USAR (the CLI; built when missing), DATA (datasets,
-# default ~/.cache/usar/learn/il-data; not committed), EXPORT (run: also
-# export the best policy to static/models; default skip, the shipping of a
-# learned teammate is not done yet).
+# default 150), BC_LONG (updates of the continued behaviour cloning from
+# that policy, kind bc-long, default 6000, Adam 1e-3 decayed to BC_LR_END
+# 1e-4, evaluated every BC_LONG_EVAL 500 updates) on BC_LONG_CONFIGS
+# (default "all fixed-soft"), RL (joint env steps of online RL, default
+# 10000), FT (of the BC policy's fine-tuning by online RL, default 2500),
+# JOBS (configurations in parallel, default 4), VENV, CARGO_TARGET_DIR,
+# USAR (the CLI; built when missing), DATA (datasets, default
+# ~/.cache/usar/learn/il-data; not committed), EXPORT (default run: export
+# the best policy, by final evaluation M1, then evacuated victims, then
+# validation accuracy, to static/models; skip: do not).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
 EPISODES=${EPISODES:-150}
 BC=${BC:-150}
+BC_LONG=${BC_LONG:-6000}
+BC_LONG_EVAL=${BC_LONG_EVAL:-500}
+BC_LR_END=${BC_LR_END:-1e-4}
+BC_LONG_CONFIGS=${BC_LONG_CONFIGS:-all fixed-soft}
 RL=${RL:-10000}
 FT=${FT:-2500}
 JOBS=${JOBS:-4}
@@ -31,7 +39,7 @@ VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
 DATA=${DATA:-$HOME/.cache/usar/learn/il-data}
-EXPORT=${EXPORT:-skip}
+EXPORT=${EXPORT:-run}
 CONFIGS="fixed-hard fixed-soft victims all"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 
@@ -56,7 +64,7 @@ cd "$ROOT/train"
 mkdir -p il/runs il/results "$DATA"
 # One lane per configuration, JOBS at a time: expert data, behaviour cloning,
 # online RL from scratch, then BC fine-tuned by online RL (B.4).
-export PY USAR DATA EPISODES BC RL FT
+export PY USAR DATA EPISODES BC BC_LONG BC_LONG_EVAL BC_LR_END BC_LONG_CONFIGS RL FT
 lane() {
     c=$1
     log=il/runs/$c.log
@@ -65,6 +73,11 @@ lane() {
         nice -n 15 "$PY" -m il.data --usar "$USAR" --config "$c" --episodes "$EPISODES" --out "$DATA"
         echo "[$c] behaviour cloning: $BC updates"
         nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 2)) --out il/runs/bc-$c
+        if [ "$BC_LONG" -gt 0 ] && [[ " $BC_LONG_CONFIGS " == *" $c "* ]]; then
+            echo "[$c] behaviour cloning continued: $BC_LONG updates"
+            nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC_LONG" --eval-every "$BC_LONG_EVAL" \
+                --lr-end "$BC_LR_END" --init il/runs/bc-$c/model.pt --kind bc-long --out il/runs/bc-long-$c
+        fi
         echo "[$c] online RL: $RL joint steps"
         nice -n 15 "$PY" -m il.rl --config "$c" --steps "$RL" --eval-every $((RL / 4)) --out il/runs/rl-$c
         echo "[$c] BC + online RL fine-tuning: $FT joint steps"
@@ -74,7 +87,7 @@ lane() {
     grep "done:" "$log"
 }
 export -f lane
-stamp "four configurations, $JOBS at a time: $EPISODES expert episodes, $BC BC updates, $RL RL joint steps each"
+stamp "four configurations, $JOBS at a time: $EPISODES expert episodes, $BC BC updates (then $BC_LONG more on $BC_LONG_CONFIGS), $RL RL joint steps each"
 echo $CONFIGS | tr ' ' '\n' | xargs -P "$JOBS" -I{} bash -c 'lane {}'
 lap data
 lap bc
@@ -85,13 +98,16 @@ stamp "figures"
 lap plots
 
 if [ "$EXPORT" != skip ]; then
-    # The policy with the highest final evaluation M1 over every run.
+    # The policy with the highest final evaluation M1 over every run; ties by
+    # evacuated victims, then validation accuracy (online RL has none).
     BEST=$("$PY" -c "
 import json, pathlib
-runs = [json.loads(p.read_text()) | {'dir': str(p.parent)} for p in pathlib.Path('il/runs').glob('*/metrics.json')]
-print(max(runs, key=lambda m: m['evals'][-1]['m1']['mean'])['dir'])")
+runs = [json.loads(p.read_text()) | {'dir': str(p.parent)} for p in sorted(pathlib.Path('il/runs').glob('*/metrics.json'))]
+key = lambda m: (m['evals'][-1]['m1']['mean'], m['evals'][-1]['evacuated']['mean'], m['evals'][-1].get('val_acc', -1.0))
+print(max(runs, key=key)['dir'])")
     stamp "export of $BEST to static/models/teammate-grid-top-left.*"
-    "$PY" -W ignore::DeprecationWarning -m il.export --run "$BEST" --name teammate-grid-top-left --out "$ROOT/static/models"
+    "$PY" -W ignore::DeprecationWarning -m il.export --run "$BEST" --name teammate-grid-top-left --out "$ROOT/static/models" \
+        --results il/results/il-results.json
 fi
 lap export
 
@@ -99,7 +115,7 @@ TOTAL=$(( $(date +%s) - START ))
 {
     echo "{"
     for k in python build data bc rl plots export; do echo "  \"${k}_done_at_s\": ${T[$k]},"; done
-    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"rl_steps\": $RL, \"ft_steps\": $FT,"
+    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"bc_long_updates\": $BC_LONG, \"bc_long_configs\": \"$BC_LONG_CONFIGS\", \"rl_steps\": $RL, \"ft_steps\": $FT,"
     echo "  \"finished\": \"$(date -u +%Y-%m-%dT%H:%M:%SZ)\", \"nproc\": $(nproc)"
     echo "}"
 } > il/results/reproduce.json
