@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import secrets
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 import usar
+from shared import entropy_seed  # noqa: F401 (the runs import it from here)
 
 ROWS, COLS, CH = 17, 28, 6
 N_ACTIONS = 10
@@ -36,10 +35,6 @@ CONFIGS = {
     "all": {**BASE, "randomization": "all", "collaboration": "mission"},
 }
 METRICS = ("reward", "m1", "rubble_cleared", "regular_stabilized", "critical_stabilized", "evacuated")
-
-
-def entropy_seed() -> int:
-    return secrets.randbits(62)
 
 
 class GridNet(nn.Module):

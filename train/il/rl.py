@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 import usar
+from shared import add_a2c_args
 
 from .common import CH, COLS, CONFIGS, N_ACTIONS, ROWS, GridNet, entropy_seed, evaluate, summarize
 
@@ -31,21 +32,9 @@ from .common import CH, COLS, CONFIGS, N_ACTIONS, ROWS, GridNet, entropy_seed, e
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--config", choices=sorted(CONFIGS), required=True)
-    p.add_argument("--steps", type=int, default=40_000, help="joint environment steps")
-    p.add_argument("--envs", type=int, default=8)
-    p.add_argument("--rollout", type=int, default=25)
-    p.add_argument("--lr", type=float, default=1e-4)
-    p.add_argument("--gamma", type=float, default=0.7)
-    p.add_argument("--lam", type=float, default=1.0)
-    p.add_argument("--reward-scale", type=float, default=10.0)
-    p.add_argument("--entropy-coef", type=float, default=0.01)
-    p.add_argument("--value-coef", type=float, default=0.5)
-    p.add_argument("--max-grad-norm", type=float, default=1.0)
+    add_a2c_args(p, steps=40_000, eval_every=10_000)
     p.add_argument("--init", type=Path, default=None, help="a behaviour-cloned model.pt to fine-tune")
     p.add_argument("--critic-warmup", type=int, default=50, help="with --init: batches that train only the value")
-    p.add_argument("--eval-every", type=int, default=10_000)
-    p.add_argument("--eval-episodes", type=int, default=10)
-    p.add_argument("--seed", type=int, default=None)
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     torch.set_num_threads(1)

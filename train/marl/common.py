@@ -3,19 +3,13 @@ seeds, evaluation and bootstrap intervals (appendix B.1)."""
 
 from __future__ import annotations
 
-import secrets
-
 import numpy as np
 import torch
 
 import usar
+from shared import entropy_seed  # noqa: F401 (the runs import it from here)
 
 STATS = ("m1", "rubble_cleared", "regular_stabilized", "critical_stabilized", "evacuated")
-
-
-def entropy_seed() -> int:
-    """A seed from the operating system's entropy (appendix B), recorded with the run."""
-    return secrets.randbits(62)
 
 
 def env_config(region: str, max_steps: int = 400) -> dict:

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 import usar
+from shared import add_a2c_args
 
 from .common import STATS, bootstrap_ci, edges_from_masks, entropy_seed, env_config, evaluate, observe
 from .model import GraphActorCritic
@@ -72,19 +73,7 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--region", default="left")
     p.add_argument("--method", choices=sorted(METHODS), default="gat")
-    p.add_argument("--steps", type=int, default=200_000, help="joint environment steps")
-    p.add_argument("--envs", type=int, default=8)
-    p.add_argument("--rollout", type=int, default=25)
-    p.add_argument("--lr", type=float, default=1e-4)
-    p.add_argument("--gamma", type=float, default=0.7)
-    p.add_argument("--lam", type=float, default=1.0)
-    p.add_argument("--reward-scale", type=float, default=10.0)
-    p.add_argument("--entropy-coef", type=float, default=0.01)
-    p.add_argument("--value-coef", type=float, default=0.5)
-    p.add_argument("--max-grad-norm", type=float, default=1.0)
-    p.add_argument("--eval-every", type=int, default=20_000)
-    p.add_argument("--eval-episodes", type=int, default=10)
-    p.add_argument("--seed", type=int, default=None, help="default: drawn from the OS entropy")
+    add_a2c_args(p, steps=200_000, eval_every=20_000)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", required=True)
     return p.parse_args(argv)
