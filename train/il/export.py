@@ -51,6 +51,16 @@ def golden_obs(config: dict, seed: int, n: int) -> np.ndarray:
     return np.stack(got[:n]).astype(np.float32)
 
 
+def longer_eval(run: Path) -> dict | None:
+    """RUN/eval.json (``il.evaluate``): more episodes, sampled and greedy."""
+    f = run / "eval.json"
+    if not f.exists():
+        return None
+    e = json.loads(f.read_text())
+    return {k: e[k] for k in ("episodes", "seed", "resamples")} | {
+        mode: {k: v for k, v in e[mode].items() if isinstance(v, dict)} for mode in ("sampled", "greedy")}
+
+
 def comparison(results: Path | None, config_name: str) -> dict | None:
     """This configuration's final M1 per method from il-results.json (``il.plots``)."""
     if results is None:
@@ -123,6 +133,7 @@ def main(argv=None) -> None:
         "metrics_greedy": metrics.get("greedy"),
         "validation": {k: final[k] for k in ("val_nll", "val_acc", "train_nll", "train_acc") if k in final},
         "comparison": comparison(a.results, metrics["config_name"]),
+        "evaluation": longer_eval(a.run),
         "golden_vectors": len(x),
         "torch_version": torch.__version__,
         "opset": OPSET,

@@ -21,7 +21,8 @@
 # USAR (the CLI; built when missing), DATA (datasets, default
 # ~/.cache/usar/learn/il-data; not committed), EXPORT (default run: export
 # the best policy, by final evaluation M1, then evacuated victims, then
-# validation accuracy, to static/models; skip: do not).
+# validation accuracy, to static/models, after evaluating it on
+# EVAL_EPISODES fresh episodes, default 50, sampled and greedy; skip: do not).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
@@ -40,6 +41,7 @@ export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
 DATA=${DATA:-$HOME/.cache/usar/learn/il-data}
 EXPORT=${EXPORT:-run}
+EVAL_EPISODES=${EVAL_EPISODES:-50}
 CONFIGS="fixed-hard fixed-soft victims all"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 
@@ -105,6 +107,8 @@ import json, pathlib
 runs = [json.loads(p.read_text()) | {'dir': str(p.parent)} for p in sorted(pathlib.Path('il/runs').glob('*/metrics.json'))]
 key = lambda m: (m['evals'][-1]['m1']['mean'], m['evals'][-1]['evacuated']['mean'], m['evals'][-1].get('val_acc', -1.0))
 print(max(runs, key=key)['dir'])")
+    stamp "evaluation of $BEST: $EVAL_EPISODES episodes, sampled and greedy"
+    nice -n 15 "$PY" -m il.evaluate --run "$BEST" --episodes "$EVAL_EPISODES"
     stamp "export of $BEST to static/models/teammate-grid-top-left.*"
     "$PY" -W ignore::DeprecationWarning -m il.export --run "$BEST" --name teammate-grid-top-left --out "$ROOT/static/models" \
         --results il/results/il-results.json
