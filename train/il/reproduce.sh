@@ -12,10 +12,10 @@
 #
 # Environment: EPISODES (expert episodes per configuration, default 150;
 # the thesis used 2000), BC (behaviour-cloning updates of 200 samples,
-# default 150), BC_LONG (updates of the continued behaviour cloning from
-# that policy, kind bc-long, default 6000, Adam 1e-3 decayed to BC_LR_END
-# 1e-4, evaluated every BC_LONG_EVAL 500 updates) on BC_LONG_CONFIGS
-# (default "all fixed-soft"), RL (joint env steps of online RL, default
+# default 150), BC_LONG (CONFIG:UPDATES of the behaviour cloning continued
+# from that policy, kind bc-long, Adam 1e-3 decayed to BC_LR_END 1e-4,
+# evaluated every BC_LONG_EVAL 500 updates; default "all:6000
+# fixed-soft:6000 fixed-hard:4000 victims:4000"), RL (joint env steps of online RL, default
 # 10000), FT (of the BC policy's fine-tuning by online RL, default 2500),
 # JOBS (configurations in parallel, default 4), VENV, CARGO_TARGET_DIR,
 # USAR (the CLI; built when missing), DATA (datasets, default
@@ -29,10 +29,9 @@ ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
 EPISODES=${EPISODES:-150}
 BC=${BC:-150}
-BC_LONG=${BC_LONG:-6000}
+BC_LONG=${BC_LONG:-all:6000 fixed-soft:6000 fixed-hard:4000 victims:4000}
 BC_LONG_EVAL=${BC_LONG_EVAL:-500}
 BC_LR_END=${BC_LR_END:-1e-4}
-BC_LONG_CONFIGS=${BC_LONG_CONFIGS:-all fixed-soft}
 RL=${RL:-10000}
 FT=${FT:-2500}
 JOBS=${JOBS:-4}
@@ -66,7 +65,7 @@ cd "$ROOT/train"
 mkdir -p il/runs il/results "$DATA"
 # One lane per configuration, JOBS at a time: expert data, behaviour cloning,
 # online RL from scratch, then BC fine-tuned by online RL (B.4).
-export PY USAR DATA EPISODES BC BC_LONG BC_LONG_EVAL BC_LR_END BC_LONG_CONFIGS RL FT
+export PY USAR DATA EPISODES BC BC_LONG BC_LONG_EVAL BC_LR_END RL FT
 lane() {
     c=$1
     log=il/runs/$c.log
@@ -75,9 +74,10 @@ lane() {
         nice -n 15 "$PY" -m il.data --usar "$USAR" --config "$c" --episodes "$EPISODES" --out "$DATA"
         echo "[$c] behaviour cloning: $BC updates"
         nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC" --eval-every $((BC / 2)) --out il/runs/bc-$c
-        if [ "$BC_LONG" -gt 0 ] && [[ " $BC_LONG_CONFIGS " == *" $c "* ]]; then
-            echo "[$c] behaviour cloning continued: $BC_LONG updates"
-            nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$BC_LONG" --eval-every "$BC_LONG_EVAL" \
+        n=$(for e in $BC_LONG; do if [ "${e%%:*}" = "$c" ]; then echo "${e#*:}"; fi; done)
+        if [ -n "$n" ] && [ "$n" -gt 0 ]; then
+            echo "[$c] behaviour cloning continued: $n updates"
+            nice -n 15 "$PY" -m il.bc --data "$DATA" --config "$c" --updates "$n" --eval-every "$BC_LONG_EVAL" \
                 --lr-end "$BC_LR_END" --init il/runs/bc-$c/model.pt --kind bc-long --out il/runs/bc-long-$c
         fi
         echo "[$c] online RL: $RL joint steps"
@@ -89,7 +89,7 @@ lane() {
     grep "done:" "$log"
 }
 export -f lane
-stamp "four configurations, $JOBS at a time: $EPISODES expert episodes, $BC BC updates (then $BC_LONG more on $BC_LONG_CONFIGS), $RL RL joint steps each"
+stamp "four configurations, $JOBS at a time: $EPISODES expert episodes, $BC BC updates (then continued: $BC_LONG), $RL RL joint steps each"
 echo $CONFIGS | tr ' ' '\n' | xargs -P "$JOBS" -I{} bash -c 'lane {}'
 lap data
 lap bc
@@ -107,19 +107,29 @@ import json, pathlib
 runs = [json.loads(p.read_text()) | {'dir': str(p.parent)} for p in sorted(pathlib.Path('il/runs').glob('*/metrics.json'))]
 key = lambda m: (m['evals'][-1]['m1']['mean'], m['evals'][-1]['evacuated']['mean'], m['evals'][-1].get('val_acc', -1.0))
 print(max(runs, key=key)['dir'])")
-    stamp "evaluation of $BEST: $EVAL_EPISODES episodes, sampled and greedy"
-    nice -n 15 "$PY" -m il.evaluate --run "$BEST" --episodes "$EVAL_EPISODES"
+    # The continued BC runs and the best policy, on more episodes.
+    for run in $(ls -d il/runs/bc-long-* 2>/dev/null | grep -v '\.log$'; echo "$BEST"); do echo "$run"; done | sort -u | while read -r run; do
+        stamp "evaluation of $run: $EVAL_EPISODES episodes, sampled and greedy"
+        nice -n 15 "$PY" -m il.evaluate --run "$run" --episodes "$EVAL_EPISODES"
+    done
     stamp "export of $BEST to static/models/teammate-grid-top-left.*"
     "$PY" -W ignore::DeprecationWarning -m il.export --run "$BEST" --name teammate-grid-top-left --out "$ROOT/static/models" \
         --results il/results/il-results.json
 fi
+# Every run's metrics (and longer evaluation) into the committed results.
+mkdir -p il/results/runs
+for d in il/runs/*/; do
+    r=$(basename "$d")
+    if [ -f "$d/metrics.json" ]; then cp "$d/metrics.json" "il/results/runs/$r.json"; fi
+    if [ -f "$d/eval.json" ]; then cp "$d/eval.json" "il/results/runs/$r.eval.json"; fi
+done
 lap export
 
 TOTAL=$(( $(date +%s) - START ))
 {
     echo "{"
     for k in python build data bc rl plots export; do echo "  \"${k}_done_at_s\": ${T[$k]},"; done
-    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"bc_long_updates\": $BC_LONG, \"bc_long_configs\": \"$BC_LONG_CONFIGS\", \"rl_steps\": $RL, \"ft_steps\": $FT,"
+    echo "  \"total_s\": $TOTAL, \"episodes\": $EPISODES, \"bc_updates\": $BC, \"bc_long_updates\": \"$BC_LONG\", \"rl_steps\": $RL, \"ft_steps\": $FT,"
     echo "  \"finished\": \"$(date -u +%Y-%m-%dT%H:%M:%SZ)\", \"nproc\": $(nproc)"
     echo "}"
 } > il/results/reproduce.json
