@@ -15,7 +15,7 @@
 # default 150), BC_LONG (CONFIG:UPDATES of the behaviour cloning continued
 # from that policy, kind bc-long, Adam 1e-3 decayed to BC_LR_END 1e-4,
 # evaluated every BC_LONG_EVAL 500 updates; default "all:6000
-# fixed-soft:6000 fixed-hard:4000 victims:4000"), RL (joint env steps of online RL, default
+# fixed-soft:6000"), RL (joint env steps of online RL, default
 # 10000), FT (of the BC policy's fine-tuning by online RL, default 2500),
 # JOBS (configurations in parallel, default 4), VENV, CARGO_TARGET_DIR,
 # USAR (the CLI; built when missing), DATA (datasets, default
@@ -29,7 +29,7 @@ ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT"
 EPISODES=${EPISODES:-150}
 BC=${BC:-150}
-BC_LONG=${BC_LONG:-all:6000 fixed-soft:6000 fixed-hard:4000 victims:4000}
+BC_LONG=${BC_LONG:-all:6000 fixed-soft:6000}
 BC_LONG_EVAL=${BC_LONG_EVAL:-500}
 BC_LR_END=${BC_LR_END:-1e-4}
 RL=${RL:-10000}
