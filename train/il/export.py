@@ -131,6 +131,9 @@ def main(argv=None) -> None:
                    "split_seed": metrics.get("split_seed"),
                    "wall_s_total": round(metrics["wall_s"] + ((metrics.get("prior") or {}).get("wall_s") or 0), 1)},
         "metrics_greedy": metrics.get("greedy"),
+        "action_selection": ("sample from the masked softmax: with argmax actions a memoryless policy that picks `still` "
+                             "in some state stays there (metrics_greedy)"
+                             if (metrics.get("greedy") or {}).get("m1", {}).get("mean", 1) < final["m1"]["mean"] else None),
         "validation": {k: final[k] for k in ("val_nll", "val_acc", "train_nll", "train_acc") if k in final},
         "comparison": comparison(a.results, metrics["config_name"]),
         "evaluation": longer_eval(a.run),
