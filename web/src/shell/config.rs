@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use usar_core::advisor::AdvisorMode;
 use usar_core::catalog::Catalog;
 use usar_core::map::MapError;
-use usar_core::protocol::TeamOptions;
+use usar_core::protocol::{TeamOptions, Teammates};
 use usar_core::role::Role;
 use usar_core::trial::Seat;
 
@@ -20,8 +20,13 @@ pub const MODES: [&str; 5] = ["solo", "play", "watch", "graph", "scene"];
 /// The scripted scenes of scene mode: the participant put in front of the
 /// first such thing of the mission (or at `row,col,dir`).
 pub const SCENES: [&str; 6] = ["victim", "rubble", "door", "zone", "teammate", "signal"];
-/// Who plays the seats the participant does not (solo mode).
-pub const TEAMMATES: [&str; 2] = ["agents", "random"];
+/// Who plays the seats the participant does not (solo mode; hosted play
+/// takes `agents` or `learned`).
+pub const TEAMMATES: [&str; 3] = ["agents", "random", "learned"];
+/// Why a learned team takes no mission, length or planning stage of the
+/// config's (the end of the refusal naming the field).
+pub const LEARNED_FIXED: &str = "the learned teammates play the environment they were trained in \
+(their model card's mission, region and length, without a planning stage), so leave it out";
 /// The fastest a page's clock runs (× real time).
 pub const MAX_SPEED: f64 = 1000.0;
 /// The largest seed JavaScript holds exactly (2^53 − 1).
@@ -53,7 +58,10 @@ pub struct Config {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed: Option<f64>,
     /// Solo mode: who plays the other two seats, `agents` (faux-human
-    /// planning agents, default) or `random` (random actions).
+    /// planning agents, default), `random` (random actions) or `learned`
+    /// (the learned teammate's model, in the environment it was trained
+    /// in: no `mission`, `missionSteps` or `planning` with it). Hosted
+    /// play: `agents` or `learned`, for the team's creator.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub teammates: Option<String>,
     /// Solo mode: the advisor, `on` (default), `off` or `rules`.
@@ -248,6 +256,8 @@ impl Config {
                 Some(m.clone())
             }
             None if hosted => None,
+            // The model card names it (the page reads it before the first frame).
+            None if self.teammates.as_deref() == Some("learned") => None,
             None if self.tutorial == Some(true) => Some("training".to_string()),
             None => Some("saturn-a".to_string()),
         };
@@ -327,6 +337,33 @@ impl Config {
             .unwrap_or_else(|| "agents".to_string());
         if !TEAMMATES.contains(&teammates.as_str()) {
             return Err(refuse("teammates", &either(&TEAMMATES), &teammates));
+        }
+        let learned = teammates == "learned";
+        if learned {
+            if !(mode == "solo" || hosted) {
+                return Err(ConfigError::new(
+                    "teammates",
+                    format!("teammates=learned is for solo and play modes only, not {mode}"),
+                ));
+            }
+            let set = [
+                ("mission", self.mission.is_some()),
+                ("missionSteps", self.mission_steps.is_some()),
+                ("planning", self.planning.is_some()),
+                ("tutorial", self.tutorial == Some(true)),
+            ];
+            if let Some((field, _)) = set.iter().find(|(_, s)| *s) {
+                return Err(ConfigError::new(
+                    field,
+                    format!("{field} cannot be set with teammates=learned: {LEARNED_FIXED}"),
+                ));
+            }
+        }
+        if hosted && teammates == "random" {
+            return Err(ConfigError::new(
+                "teammates",
+                "teammates must be agents or learned in hosted play (the server has no random teammates), not \"random\"",
+            ));
         }
         let advisor_name = self.advisor.clone().unwrap_or_else(|| "on".to_string());
         let advisor =
@@ -432,14 +469,20 @@ impl Config {
                 speed: speed.filter(|_| hosted).map(|s| s as u32),
                 planning: self.planning,
                 mission_steps: self.mission_steps,
+                // The server's default unless the URL names them.
+                teammates: match (hosted, self.teammates.as_deref()) {
+                    (true, Some("learned")) => Some(Teammates::Learned),
+                    (true, Some("agents")) => Some(Teammates::Agents),
+                    _ => None,
+                },
             },
             protocol: self.protocol,
             forecast: self.forecast.unwrap_or(true),
             advisor: Ok(advisor),
-            teammates: if teammates == "random" {
-                Seat::Random
-            } else {
-                Seat::Planner
+            teammates: match teammates.as_str() {
+                "random" => Seat::Random,
+                "learned" => Seat::Learned,
+                _ => Seat::Planner,
             },
             server: self.server.clone(),
             resume,
@@ -571,6 +614,7 @@ mod tests {
                 speed: Some(20),
                 planning: Some(false),
                 mission_steps: Some(200),
+                teammates: None,
             }
         );
         assert_eq!(
@@ -592,6 +636,80 @@ mod tests {
             .unwrap()
             .1;
         assert_eq!(s.server.as_deref(), Some("https://usar.example.org:8080"));
+    }
+
+    /// `teammates=learned`: the learned seats in solo, the team option in
+    /// hosted play, and no mission, length, planning stage or tutorial of
+    /// the config's (the model card's environment is the one it plays).
+    #[test]
+    fn learned_teammates_take_the_environment_they_were_trained_in() {
+        let (c, p) = config(r#"{"teammates":"learned","seed":3}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(p.teammates, Seat::Learned);
+        assert_eq!(c.mission, None, "the card names the mission");
+        assert_eq!(c.teammates.as_deref(), Some("learned"));
+        assert_eq!(p.options.teammates, None, "solo sends no team options");
+        assert_eq!(c.resolve(1).unwrap().0, c, "a fixed point");
+
+        let (r, p) = config(r#"{"mode":"play","team":"L1","teammates":"learned","speed":4}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(
+            p.options,
+            TeamOptions {
+                mission: None,
+                seed: None,
+                speed: Some(4),
+                planning: None,
+                mission_steps: None,
+                teammates: Some(Teammates::Learned),
+            }
+        );
+        assert_eq!(r.resolve(1).unwrap().0, r, "a fixed point");
+        let (_, p) = config(r#"{"mode":"play","team":"L1","teammates":"agents"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(p.options.teammates, Some(Teammates::Agents));
+        let (_, p) = config(r#"{"mode":"play","team":"L1"}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert_eq!(p.options.teammates, None, "the server's default");
+
+        for mode in [r#""mode":"solo","#, r#""mode":"play","team":"L1","#] {
+            for (set, field) in [
+                (r#""mission":"saturn-a""#, "mission"),
+                (r#""missionSteps":100"#, "missionSteps"),
+                (r#""planning":false"#, "planning"),
+                (r#""planning":true"#, "planning"),
+            ] {
+                let e = refused(&format!(r#"{{{mode}"teammates":"learned",{set}}}"#));
+                assert_eq!(e.field, field, "{mode} {set}: {e}");
+                assert!(
+                    e.message.starts_with(&format!(
+                        "{field} cannot be set with teammates=learned: the learned teammates play the environment they were trained in"
+                    )),
+                    "{e}"
+                );
+            }
+        }
+        let e = refused(r#"{"teammates":"learned","tutorial":true}"#);
+        assert_eq!(e.field, "tutorial");
+        for mode in [r#""watch""#, r#""graph""#, r#""scene","scene":"door""#] {
+            let e = refused(&format!(r#"{{"mode":{mode},"teammates":"learned"}}"#));
+            assert_eq!(e.field, "teammates", "{e}");
+            assert!(e.message.contains("solo and play modes only"), "{e}");
+        }
+        let e = refused(r#"{"mode":"play","team":"L1","teammates":"random"}"#);
+        assert_eq!(e.field, "teammates");
+        assert!(
+            e.message.contains("agents or learned in hosted play"),
+            "{e}"
+        );
     }
 
     /// A study page hands over the seat's resume token: kept for hosted
@@ -657,7 +775,7 @@ mod tests {
             (
                 r#"{"teammates":"humans"}"#,
                 "teammates",
-                "teammates must be agents or random, not \"humans\"",
+                "teammates must be agents, random or learned, not \"humans\"",
             ),
             (
                 r#"{"speed":0}"#,
