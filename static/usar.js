@@ -8,9 +8,10 @@
 //   mission.start();
 //
 // `load()` initialises the wasm package once and installs the loaders the
-// mission asks for after its first frame: the score forecaster and the
-// advisor's learned gate (tract in a second wasm module, static/forecast,
-// with the models of static/models). Every URL is relative to this file, so
+// mission asks for after its first frame: the score forecaster, the
+// advisor's learned gate and the learned teammates' policy (tract in a second
+// wasm module, static/forecast, with the models of static/models), and the
+// model cards a page reads before its first frame (a learned team's mission). Every URL is relative to this file, so
 // the page that imports it may live anywhere on the same server.
 import init, { Mission, apiVersion, resolveConfig } from './pkg/usar_web.js';
 
@@ -44,11 +45,21 @@ const loadModel = async (name, kind) => {
   return new runtime[kind](new Uint8Array(onnx), card);
 };
 
+// A shipped model's card (its JSON text), without the runtime.
+const loadCard = async (name) => {
+  if (!(await shippedModels()).includes(name)) throw new Error('no ' + name + ' model is shipped');
+  const r = await fetch(new URL('models/' + name + '.json', here));
+  if (!r.ok) throw new Error(name + '.json: HTTP ' + r.status);
+  return r.text();
+};
+
 let ready;
 /** Initialises the wasm package and the model loaders (once; later calls share the first). */
 export function load() {
   return ready ??= init().then(() => {
     globalThis.usarLoadForecaster = (name) => loadModel(name, 'WasmForecaster');
     globalThis.usarLoadGate = (name) => loadModel(name, 'WasmGate');
+    globalThis.usarLoadPolicy = (name) => loadModel(name, 'WasmPolicy');
+    globalThis.usarLoadCard = loadCard;
   });
 }

@@ -22,7 +22,9 @@
 //!    `render`, `gpu`, `scene`, `graph_scene`, `camera`, `hud`; `forecast`
 //!    (the HUD's projected score, from the model the second wasm module runs);
 //!    `advisor` (solo mode's advisor engine, and the slots through which it
-//!    reads the learned gate and the forecast as they load);
+//!    reads the learned gate and the forecast as they load); `learned`
+//!    (solo's learned teammates: the model card's environment, and the
+//!    model as a `Policy`);
 //!    `keys` (key
 //!    map) and `session` (collects the session log a trial writes). They know
 //!    nothing of the shell or pages.
@@ -30,7 +32,7 @@
 //!    nothing from the crate.
 //!
 //! The pure modules (`camera`, `scene`, `graph_scene`, `hud`, `keys`, `forecast`'s projection,
-//! `advisor`'s slots,
+//! `advisor`'s slots, `learned`'s card,
 //! `session`, `shell`'s clock, config and events) also build natively, so their
 //! unit tests run without a browser.
 //!
@@ -48,6 +50,7 @@ pub mod forecast;
 pub mod graph_scene;
 pub mod hud;
 pub mod keys;
+pub mod learned;
 pub mod lobby;
 pub mod remote;
 pub mod scene;

@@ -17,12 +17,19 @@
 //! AI teammates through the message board, and both the interventions and
 //! the candidates it held back are in the downloaded log. A value naming no
 //! condition stops the page with an error before anything starts.
+//!
+//! `&teammates=learned` makes the two AI seats `Seat::Learned`
+//! ([`crate::learned`]): the page reads the model card, draws its first
+//! frame from the card's environment, then loads the model and only then
+//! makes the trial (the mission does not start before; a model that cannot
+//! load is an error on the status line, never the planning agents instead).
 
 use crate::advisor::{self, GateSlot, PageAdvisor, ProjectionSlot};
 use crate::dom::{self, AI_NOTE, CHAT_INPUT, DOWNLOAD_LOG, MISSION, ROLE, TUTORIAL, TUTORIAL_TEXT};
 use crate::forecast::Forecast;
 use crate::gfx::Gfx;
 use crate::keys;
+use crate::learned::{self, Card, JsPolicy};
 use crate::participant::{self, Participant};
 use crate::scene::Palette;
 use crate::session::{self, Session};
@@ -31,18 +38,47 @@ use crate::target::Rules;
 use crate::tutorial::Tutorial;
 use std::cell::RefCell;
 use std::rc::{Rc, Weak};
+use std::sync::Arc;
+use usar_core::advisor::AdvisorMode;
 use usar_core::catalog::Catalog;
 use usar_core::grid::{Action, AgentInput, GridConfig, HZ, N_AGENTS};
 use usar_core::log::StopReason;
 use usar_core::role::Role;
-use usar_core::trial::{PlayerFrame, Seat, Trial, TrialConfig, TrialError};
+use usar_core::trial::{LogSpec, PlayerFrame, Seat, Trial, TrialConfig, TrialError};
+use wasm_bindgen::JsValue;
 
 const STEP_MS: f64 = 1000.0 / HZ as f64;
 /// The participant's seat.
 const ME: usize = 0;
 
+/// A learned team waiting for its model: what its trial is made of. Until
+/// the model has loaded the page holds a trial of the same mission and
+/// seed with nobody playing (never stepped, no log), for the first frame.
+struct Waiting {
+    config: GridConfig,
+    seed: u64,
+    seats: [Seat; N_AGENTS],
+    log: LogSpec,
+    card: Card,
+    /// The advisor to add to the trial, and the slots it reads.
+    mode: AdvisorMode,
+    gate: GateSlot,
+    projection: Option<ProjectionSlot>,
+    /// The loading was started (after the first frame).
+    asked: bool,
+    /// What the loader gave, taken in by [`Solo::advance`].
+    loaded: Rc<RefCell<Option<Result<JsValue, String>>>>,
+    /// Why the model could not be used (shown on the status line).
+    failed: Option<String>,
+}
+
 struct Solo {
     trial: Trial,
+    /// `teammates=learned` before its model has loaded.
+    waiting: Option<Waiting>,
+    /// The participant's display name and the seats' roles (for the names).
+    me_name: String,
+    roles: [Role; N_AGENTS],
     /// The participant's frame of the latest tick.
     frame: PlayerFrame,
     /// The participant's screen (views, HUD, memory), drawn from `frame`.
@@ -134,8 +170,94 @@ impl Solo {
     }
 }
 
+impl Solo {
+    /// The learned team's model, if it has come: the trial is made with it
+    /// (true), or the page says why it cannot be (false).
+    fn take_model(&mut self) -> bool {
+        let Some(w) = self.waiting.as_mut() else {
+            return false;
+        };
+        if w.failed.is_some() {
+            return false;
+        }
+        let Some(got) = w.loaded.borrow_mut().take() else {
+            return false;
+        };
+        match Solo::learned_trial(w, got) {
+            Ok(trial) => {
+                self.waiting = None;
+                self.start_trial(trial);
+                dom::set_attr(AI_NOTE, "data-learned", "ready");
+                true
+            }
+            Err(e) => {
+                let msg = format!("the learned teammates could not be loaded: {e}");
+                dom::set_attr(AI_NOTE, "data-learned", "failed");
+                dom::set_attr(AI_NOTE, "data-learned-error", &e);
+                shell::fail(&msg);
+                w.failed = Some(msg);
+                false
+            }
+        }
+    }
+
+    /// The learned team's trial, with the model the loader gave.
+    fn learned_trial(w: &Waiting, got: Result<JsValue, String>) -> Result<Trial, String> {
+        let (policy, card_text) = JsPolicy::new(got?, w.card.grid)?;
+        // The model's own card must be the one the first frame was drawn from.
+        if learned::card(&card_text)? != w.card {
+            return Err("the model's card is not the one the page read first".to_string());
+        }
+        let config = TrialConfig::new(w.config.clone(), w.seed, w.seats.clone())
+            .with_policy(Arc::new(policy))
+            .logged(w.log.clone());
+        let mut trial = Trial::new(config).map_err(|e| e.to_string())?;
+        if let Some(engine) = advisor::engine(w.mode, &w.gate, w.projection.as_ref()) {
+            trial.add_advisor(Box::new(engine));
+        }
+        Ok(trial)
+    }
+
+    /// Takes `trial` as the page's (its first frame, log lines and names).
+    fn start_trial(&mut self, mut trial: Trial) {
+        self.session = Session::new();
+        self.session.extend(&trial.take_lines());
+        self.names = names(&trial, self.roles, &self.me_name);
+        match trial.frame(ME) {
+            Ok(f) => self.frame = f,
+            Err(e) => shell::fail(&e.to_string()),
+        }
+        self.trial = trial;
+        self.observe();
+    }
+}
+
+/// Chat names of the seats' participant ids: the participant's, and the
+/// teammates' roles.
+fn names(trial: &Trial, roles: [Role; N_AGENTS], me_name: &str) -> Vec<(String, String)> {
+    trial
+        .players()
+        .iter()
+        .zip(roles)
+        .enumerate()
+        .map(|(i, (p, role))| {
+            let name = if i == ME {
+                me_name.to_string()
+            } else {
+                role.name().to_string()
+            };
+            (p.participant_id.clone(), name)
+        })
+        .collect()
+}
+
 impl Page for Solo {
     fn advance(&mut self, t: f64, run: bool) -> bool {
+        if self.waiting.is_some() {
+            // The mission's time stands still until the model is there.
+            self.clock.due(t, false);
+            return self.take_model();
+        }
         let due = self.clock.due(t, run && !self.trial.stopped());
         for _ in 0..due {
             if self.trial.stopped() {
@@ -152,7 +274,15 @@ impl Page for Solo {
 
     fn hud(&mut self) {
         let hud = self.view.hud(&self.frame, &self.gfx);
-        shell::status(hud.phase, hud.step, &hud.status);
+        match &self.waiting {
+            // The error stays on the status line.
+            Some(w) if w.failed.is_some() => return,
+            Some(_) => {
+                shell::status("loading", hud.step, learned::LOADING);
+                return;
+            }
+            None => shell::status(hud.phase, hud.step, &hud.status),
+        }
         self.forecast
             .update(self.trial.feature_windows(), hud.score, self.max_score);
         if hud.ended() {
@@ -174,6 +304,15 @@ impl Page for Solo {
         if drew {
             self.forecast.drawn();
             self.advisor.drawn();
+            if let Some(w) = self.waiting.as_mut().filter(|w| !w.asked) {
+                w.asked = true;
+                dom::set_attr(AI_NOTE, "data-learned", "loading");
+                let slot = w.loaded.clone();
+                wasm_bindgen_futures::spawn_local(async move {
+                    let got = learned::load_policy().await;
+                    *slot.borrow_mut() = Some(got);
+                });
+            }
         }
         drew
     }
@@ -191,6 +330,9 @@ impl Page for Solo {
         if self.trial.stopped() {
             return;
         }
+        // A learned team whose model had not come: nothing started, and
+        // nothing will.
+        self.waiting = None;
         match self.trial.stop(StopReason::Aborted, dom::unix_ms()) {
             Ok(lines) => self.session.extend(&lines),
             Err(e) => self.session.failed(&e),
@@ -212,14 +354,33 @@ pub async fn start(p: Params, control: Control) -> Result<(), String> {
 
 async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String> {
     let mode = p.advisor.clone()?;
-    let mut config = GridConfig {
-        mission: p.mission.clone(),
-        mission_steps: p.options.mission_steps,
-        ..Default::default()
+    // A learned team plays the environment its model was trained in (the
+    // card's config), read before the first frame.
+    let card = if p.teammates == Seat::Learned {
+        dom::set_attr(AI_NOTE, "data-learned", "card");
+        shell::status("loading", 0, learned::LOADING);
+        let text = learned::load_card()
+            .await
+            .map_err(|e| format!("the learned teammates could not be loaded: {e}"))?;
+        Some(learned::card(&text)?)
+    } else {
+        None
     };
-    // The participant plays seat 0 in its chosen role; teammates take the other two.
-    let others: Vec<_> = Role::ALL.into_iter().filter(|&r| r != p.role).collect();
-    config.roles = [p.role, others[0], others[1]];
+    let config = match &card {
+        Some(c) => learned::solo_config(c, p.role),
+        None => {
+            let mut config = GridConfig {
+                mission: p.mission.clone(),
+                mission_steps: p.options.mission_steps,
+                ..Default::default()
+            };
+            // The participant plays seat 0 in its chosen role; teammates take the other two.
+            let others: Vec<_> = Role::ALL.into_iter().filter(|&r| r != p.role).collect();
+            config.roles = [p.role, others[0], others[1]];
+            config
+        }
+    };
+    let mission_id = config.mission.clone();
     // The public part of the mission: the plan and the mission's name.
     let scenario = Catalog::shared()
         .scenario(&config.mission, &config.region)
@@ -246,16 +407,45 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
         p.teammates.clone(),
         p.teammates.clone(),
     ];
-    let log = session::log_spec("web", &p.mission, p.seed, dom::unix_ms());
-    let mut trial = Trial::new(TrialConfig::new(config, p.seed, seats).logged(log))
-        .map_err(|e| e.to_string())?;
+    let log = session::log_spec("web", &mission_id, p.seed, dom::unix_ms());
     // The advisor reads the learned gate and the HUD's forecast through
     // slots the page fills as they load.
     let gate = GateSlot::new();
     let projection = p.forecast.then(ProjectionSlot::new);
-    if let Some(engine) = advisor::engine(mode, &gate, projection.as_ref()) {
-        trial.add_advisor(Box::new(engine));
-    }
+    let (mut trial, waiting) = match card {
+        None => {
+            let mut trial = Trial::new(TrialConfig::new(config, p.seed, seats).logged(log))
+                .map_err(|e| e.to_string())?;
+            if let Some(engine) = advisor::engine(mode, &gate, projection.as_ref()) {
+                trial.add_advisor(Box::new(engine));
+            }
+            (trial, None)
+        }
+        Some(card) => {
+            // Nobody plays this one: it only draws the first frame.
+            let nobody = [
+                Seat::human(me_name.clone()),
+                Seat::human("waiting-1"),
+                Seat::human("waiting-2"),
+            ];
+            let first = Trial::new(TrialConfig::new(config.clone(), p.seed, nobody))
+                .map_err(|e| e.to_string())?;
+            let waiting = Waiting {
+                config,
+                seed: p.seed,
+                seats,
+                log,
+                card,
+                mode,
+                gate: gate.clone(),
+                projection: projection.clone(),
+                asked: false,
+                loaded: Rc::new(RefCell::new(None)),
+                failed: None,
+            };
+            (first, Some(waiting))
+        }
+    };
     dom::set_text(ROLE, p.role.name());
     dom::set_attr(ROLE, "data-role", p.role.name());
     dom::set_text(MISSION, &plan.mission_name);
@@ -263,6 +453,10 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
         Seat::Random => (
             "random",
             "AI teammates: random actions in the other two roles",
+        ),
+        Seat::Learned => (
+            "learned",
+            "AI teammates: learned teammates (a trained model) play the other two roles",
         ),
         _ => (
             "agents",
@@ -274,20 +468,7 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
     let gfx = shell::gfx().await?;
     let mut session = Session::new();
     session.extend(&trial.take_lines());
-    let names = trial
-        .players()
-        .iter()
-        .zip(roles)
-        .enumerate()
-        .map(|(i, (p, role))| {
-            let name = if i == ME {
-                me_name.clone()
-            } else {
-                role.name().to_string()
-            };
-            (p.participant_id.clone(), name)
-        })
-        .collect();
+    let names = names(&trial, roles, &me_name);
     let frame = trial.frame(ME).map_err(|e| e.to_string())?;
     let mut forecast = Forecast::new(p.forecast);
     if let Some(slot) = projection {
@@ -302,6 +483,9 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
     dom::show(TUTORIAL, tutorial.is_some());
     let mut game = Solo {
         trial,
+        waiting,
+        me_name,
+        roles,
         frame,
         view,
         names,
@@ -324,7 +508,7 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
     install_keys(&game);
     install_download(
         Rc::downgrade(&game),
-        format!("usar-session-{}-seed{}.jsonl", p.mission, p.seed),
+        format!("usar-session-{mission_id}-seed{}.jsonl", p.seed),
     );
     Ok(game)
 }
