@@ -104,6 +104,16 @@ pub fn role_card(role: usar_core::role::Role) -> &'static str {
     }
 }
 
+/// How many victims of each type (A, B, C) `mission` has: public, as the
+/// briefing tells the participant.
+pub fn victim_totals(mission: &usar_core::map::Mission) -> [u32; 3] {
+    let mut totals = [0u32; 3];
+    for v in &mission.victims {
+        totals[v.victim_type.index()] += 1;
+    }
+    totals
+}
+
 /// Victims evacuated by type, out of the mission's when known:
 /// "A 1/10 · B 0/10 · C 0/15".
 pub fn evacuated_text(evacuated: [u32; 3], totals: Option<[u32; 3]>) -> String {
@@ -168,6 +178,39 @@ mod tests {
     use usar_core::catalog::Catalog;
     use usar_core::grid::{AgentInput, GridConfig, MarkerCommand, MarkerKind};
     use usar_core::trial::{Seat, Trial, TrialConfig};
+
+    /// Hosted play's HUD: the totals of the region the server says the
+    /// team plays, and the rules of its config (not the defaults).
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
+    fn totals_and_rules_come_from_the_region_and_config_played() {
+        let catalog = Catalog::shared();
+        let full = catalog.scenario("saturn-a", "full").unwrap();
+        let part = catalog.scenario("saturn-a", "top-left").unwrap();
+        let (tf, tp) = (victim_totals(&full.mission), victim_totals(&part.mission));
+        assert_eq!(tf.iter().sum::<u32>() as usize, full.mission.victims.len());
+        assert_eq!(tp.iter().sum::<u32>() as usize, part.mission.victims.len());
+        assert!(
+            tp.iter().sum::<u32>() < tf.iter().sum::<u32>(),
+            "{tp:?} {tf:?}"
+        );
+        assert_eq!(
+            evacuated_text([1, 0, 0], Some(tp)),
+            format!("A 1/{} · B 0/{} · C 0/{}", tp[0], tp[1], tp[2])
+        );
+        let config = GridConfig {
+            critical_radius: 3,
+            triage_toggles: 4,
+            ..GridConfig::default()
+        };
+        let r = crate::target::Rules::of_mission(&config, &full.mission);
+        assert_eq!((r.critical_radius, r.triage_toggles), (3, 4));
+        assert_eq!(r.critical_players, full.mission.critical_players);
+        assert_eq!(
+            (r.regular_points, r.critical_points),
+            (full.mission.points.regular, full.mission.points.critical)
+        );
+    }
 
     fn plan(config: &GridConfig) -> Building {
         Catalog::shared()

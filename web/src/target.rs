@@ -42,6 +42,19 @@ impl Rules {
     }
 }
 
+impl Rules {
+    /// The rules of `mission` run with `config`: the config's radius and
+    /// toggles, the mission's players at a critical victim and points (all
+    /// public: the participant is told them before the mission).
+    pub fn of_mission(config: &GridConfig, mission: &usar_core::map::Mission) -> Rules {
+        Rules::new(
+            config,
+            mission.critical_players,
+            (mission.points.regular, mission.points.critical),
+        )
+    }
+}
+
 impl Default for Rules {
     fn default() -> Rules {
         Rules::new(&GridConfig::default(), 2, (10, 50))

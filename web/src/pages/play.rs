@@ -20,17 +20,19 @@ use crate::dom::{
     QUICK_CHAT, ROLE,
 };
 use crate::gfx::Gfx;
+use crate::hud;
 use crate::lobby;
 use crate::participant::{self, Participant};
 use crate::remote::{Inputs, Join, Refusal, Remote, Then, Update};
 use crate::scene::Palette;
 use crate::shell::{self, Control, Page, Params, Socket, SocketEvent};
+use crate::target::Rules;
 use std::cell::RefCell;
 use std::rc::Rc;
 use usar_core::catalog::Catalog;
 use usar_core::grid::GridConfig;
 use usar_core::log::StopReason;
-use usar_core::protocol::{ClientMsg, ErrorCode, MAX_CHAT_CHARS, PROTOCOL_VERSION};
+use usar_core::protocol::{ClientMsg, ErrorCode, MAX_CHAT_CHARS, PROTOCOL_VERSION, Teammates};
 use usar_core::role::Role;
 use usar_core::trial::PlayerFrame;
 use wasm_bindgen::JsCast;
@@ -53,6 +55,7 @@ struct Play {
     inputs: Inputs,
     /// The participant's screen, once the server named the mission.
     view: Option<Participant>,
+    /// The mission and region the view was made for (`mission/region`).
     view_mission: String,
     /// The views' colours (`palette`).
     palette: Palette,
@@ -163,12 +166,28 @@ impl Play {
                 self.step_ms = 250.0 / w.speed.max(1) as f64;
                 dom::set_text(ROLE, w.role.name());
                 dom::set_attr(ROLE, "data-role", w.role.name());
-                if self.view.is_none() || self.view_mission != w.mission {
-                    let region = GridConfig::default().region;
-                    match Catalog::shared().plan(&w.mission, &region) {
-                        Ok(plan) => {
+                // The environment the team plays (its region and rules), as
+                // the server says; an older server's is the mission's whole
+                // building with the default rules.
+                let config = w.config.clone().unwrap_or_else(|| GridConfig {
+                    mission: w.mission.clone(),
+                    ..GridConfig::default()
+                });
+                let key = format!("{}/{}", w.mission, config.region);
+                if self.view.is_none() || self.view_mission != key {
+                    match Catalog::shared().scenario(&w.mission, &config.region) {
+                        Ok(scenario) => {
+                            // Public facts: the victims of each type, the
+                            // rules and points the briefing gives.
+                            let totals = hud::victim_totals(&scenario.mission);
+                            let rules = Rules::of_mission(&config, &scenario.mission);
+                            let plan = scenario.into_plan();
                             dom::set_text(MISSION, &plan.mission_name);
-                            let mut view = Participant::new(plan.building, self.remote.roles());
+                            let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
+                            let mut view =
+                                Participant::with_fov(plan.building, self.remote.roles(), hfov);
+                            view.rules = rules;
+                            view.totals = Some(totals);
                             view.set_palette(self.palette);
                             // Sound, map zoom and key help are installed
                             // once; a new mission's view takes them over.
@@ -177,7 +196,7 @@ impl Play {
                                 None => view.install_input(),
                             }
                             self.view = Some(view);
-                            self.view_mission = w.mission.clone();
+                            self.view_mission = key;
                         }
                         Err(e) => {
                             let msg = format!("the server's mission cannot be drawn: {e}");
@@ -505,10 +524,14 @@ pub async fn start(p: Params, control: Control) -> Result<(), String> {
     dom::show(CONN, true);
     dom::show(LAG, true);
     dom::set_attr(AI_NOTE, "data-ai", "server");
-    dom::set_text(
-        AI_NOTE,
-        "Hosted play: your teammates are people, or AI teammates in the free seats",
-    );
+    let note = if p.options.teammates == Some(Teammates::Learned) {
+        dom::set_attr(AI_NOTE, "data-teammates", "learned");
+        "Hosted play: your teammates are people, or learned teammates in the free seats \
+         (if this page makes the team)"
+    } else {
+        "Hosted play: your teammates are people, or AI teammates in the free seats"
+    };
+    dom::set_text(AI_NOTE, note);
     conn("connecting", "connecting\u{2026}");
     if p.team.is_empty() {
         let no_team = async {

@@ -28,6 +28,7 @@ use crate::advisor::{self, GateSlot, PageAdvisor, ProjectionSlot};
 use crate::dom::{self, AI_NOTE, CHAT_INPUT, DOWNLOAD_LOG, MISSION, ROLE, TUTORIAL, TUTORIAL_TEXT};
 use crate::forecast::Forecast;
 use crate::gfx::Gfx;
+use crate::hud;
 use crate::keys;
 use crate::learned::{self, Card, JsPolicy};
 use crate::participant::{self, Participant};
@@ -388,16 +389,8 @@ async fn setup(p: Params, control: Control) -> Result<Rc<RefCell<Solo>>, String>
     let max_score = scenario.mission.max_score();
     // Public facts of the mission: how many victims of each type, the
     // points and how many players a critical victim needs.
-    let mut totals = [0u32; 3];
-    for v in &scenario.mission.victims {
-        totals[v.victim_type.index()] += 1;
-    }
-    let m = &scenario.mission;
-    let rules = Rules::new(
-        &config,
-        m.critical_players,
-        (m.points.regular, m.points.critical),
-    );
+    let totals = hud::victim_totals(&scenario.mission);
+    let rules = Rules::of_mission(&config, &scenario.mission);
     let plan = scenario.into_plan();
     let hfov = (2.0 * config.fov.half_angle_deg).to_radians();
     let roles = config.roles;
