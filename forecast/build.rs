@@ -2,7 +2,8 @@
 //! with `NAME.onnx` and `NAME.golden.json` beside it becomes an entry of
 //! `$OUT_DIR/shipped_models.rs` (embedded with `include_bytes!`, so the wasm
 //! tests have them too): in `SHIPPED_GATES` when its card's `kind` is
-//! `"gate"` (the advisor's gate), in `SHIPPED_MODELS` (forecasters)
+//! `"gate"` (the advisor's gate), in `SHIPPED_POLICIES` when it is
+//! `"grid-policy"` (learned teammates), in `SHIPPED_MODELS` (forecasters)
 //! otherwise.
 
 use std::fmt::Write as _;
@@ -15,7 +16,7 @@ fn main() {
     let manifest = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
     let dir = Path::new(&manifest).join("../static/models");
     println!("cargo:rerun-if-changed={}", dir.display());
-    let (mut models, mut gates) = (Vec::new(), Vec::new());
+    let (mut models, mut gates, mut policies) = (Vec::new(), Vec::new(), Vec::new());
     if let Ok(entries) = std::fs::read_dir(&dir) {
         for entry in entries.flatten() {
             let path = entry.path();
@@ -40,20 +41,22 @@ fn main() {
                     .ok()
                     .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
                     .and_then(|v| v["kind"].as_str().map(str::to_string));
-                if kind.as_deref() == Some("gate") {
-                    gates.push(name.to_string());
-                } else {
-                    models.push(name.to_string());
+                match kind.as_deref() {
+                    Some("gate") => gates.push(name.to_string()),
+                    Some("grid-policy") => policies.push(name.to_string()),
+                    _ => models.push(name.to_string()),
                 }
             }
         }
     }
     models.sort();
     gates.sort();
+    policies.sort();
     let mut out = String::new();
     for (konst, what, names) in [
         ("SHIPPED_MODELS", "forecasting model", &models),
         ("SHIPPED_GATES", "advisor gate", &gates),
+        ("SHIPPED_POLICIES", "learned teammate", &policies),
     ] {
         writeln!(
             out,

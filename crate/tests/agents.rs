@@ -773,7 +773,7 @@ fn planning_agents_score_at_every_requirement_and_randomization_level() {
                 }
             }
             cleared_first += usize::from(!stabilized_before_clearing);
-            score += play(&mut trial).score;
+            score += play(&mut trial).unwrap().score;
         }
         assert!(score > 0, "{randomization:?} {collaboration:?}: M1 {score}");
         if collaboration == Collaboration::Hard {

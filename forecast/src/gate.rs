@@ -41,14 +41,14 @@ impl fmt::Display for CardDim {
     }
 }
 
-fn shape_text(shape: &[CardDim]) -> String {
+pub(crate) fn shape_text(shape: &[CardDim]) -> String {
     let dims: Vec<String> = shape.iter().map(CardDim::to_string).collect();
     format!("[{}]", dims.join(", "))
 }
 
-/// A tensor of a gate's card.
+/// A tensor of a card (the gate's and a teammate's).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct GateTensor {
+pub struct CardTensor {
     pub name: String,
     pub shape: Vec<CardDim>,
 }
@@ -69,9 +69,9 @@ pub struct GateCard {
     pub n_inputs: usize,
     pub input_names: Vec<String>,
     /// `x`, `[batch, 30]`.
-    pub input: GateTensor,
+    pub input: CardTensor,
     /// `gain`, `[batch]`.
-    pub output: GateTensor,
+    pub output: CardTensor,
     #[serde(default)]
     pub opset: Option<u32>,
 }

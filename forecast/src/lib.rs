@@ -14,17 +14,26 @@
 //! change of the final score if it is delivered. It implements
 //! `usar_core::advisor::Gate`, which is how the advisor engine uses it.
 //!
+//! A [`PolicyModel`] is a learned teammate: one agent's dense grid
+//! observation in, a logit per action out. It implements
+//! `usar_core::agents::learned::Policy`, which is how a trial's learned
+//! seats use it.
+//!
 //! On wasm32 the crate is also the browser's second wasm module
 //! (`static/forecast`, built by `scripts/build-web.sh`), exporting
 //! [`wasm::WasmForecaster`] and [`wasm::WasmGate`].
 
 mod card;
 mod gate;
+mod policy;
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
 pub use card::{Kind, ModelCard, TensorSpec};
-pub use gate::{CardDim, GATE_KIND, GateCard, GateModel, GateTensor};
+pub use gate::{CardDim, CardTensor, GATE_KIND, GateCard, GateModel};
+pub use policy::{
+    POLICY_KIND, PolicyCard, PolicyMap, PolicyModel, PolicyOutput, PolicyTraining, action_names,
+};
 pub use usar_core::advisor::GATE_INPUTS;
 
 use std::fmt;

@@ -1,8 +1,9 @@
 //! The browser's bindings (wasm32 only): [`WasmForecaster`] wraps a
 //! [`Forecaster`] for JavaScript, which passes rows as one flat
-//! `Float32Array`, and [`WasmGate`] wraps the advisor's [`GateModel`].
+//! `Float32Array`, [`WasmGate`] wraps the advisor's [`GateModel`] and
+//! [`WasmPolicy`] a learned teammate's [`PolicyModel`].
 
-use crate::{Forecaster, GateModel};
+use crate::{Forecaster, GateModel, PolicyModel};
 use wasm_bindgen::prelude::*;
 
 /// A loaded model, for the page.
@@ -73,6 +74,36 @@ impl WasmGate {
     #[wasm_bindgen(js_name = expectedGain)]
     pub fn expected_gain(&self, x: &[f32]) -> Result<f32, JsError> {
         Ok(self.inner.expected_gain_flat(x)?)
+    }
+
+    /// The model card's JSON text.
+    pub fn card_json(&self) -> String {
+        self.inner.card_json().to_string()
+    }
+}
+
+/// A learned teammate, for the page: `new WasmPolicy(onnxBytes, cardText)`,
+/// then `logits(Float32Array of rows × cols × 6)` per agent and step.
+#[wasm_bindgen]
+#[derive(Debug)]
+pub struct WasmPolicy {
+    inner: PolicyModel,
+}
+
+#[wasm_bindgen]
+impl WasmPolicy {
+    /// Loads and optimizes the model from its ONNX bytes and card text; a
+    /// card for other channels or actions than this build's is refused.
+    #[wasm_bindgen(constructor)]
+    pub fn new(model: &[u8], card: &str) -> Result<WasmPolicy, JsError> {
+        Ok(WasmPolicy {
+            inner: PolicyModel::from_bytes(model, card)?,
+        })
+    }
+
+    /// One logit per grid action for one agent's raw dense observation.
+    pub fn logits(&self, obs: &[f32]) -> Result<Vec<f32>, JsError> {
+        Ok(self.inner.logits(obs)?.to_vec())
     }
 
     /// The model card's JSON text.

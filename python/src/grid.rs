@@ -43,24 +43,9 @@ impl GridCore {
         }
     }
 
-    /// Which actions the phase and the config allow (the simulator refuses
-    /// the others with `not_allowed`; every other refusal depends on what
-    /// the agent faces, and such actions are left to the simulator).
+    /// `GridSim::action_mask` as the 0/1 row PettingZoo's masks hold.
     fn mask_row(&self) -> [i8; N_ACTIONS] {
-        let mut m = [0i8; N_ACTIONS];
-        match self.sim.phase() {
-            Phase::Ended => {}
-            Phase::Planning => m[Action::Still as usize] = 1,
-            Phase::Mission => {
-                for a in Action::BASIC {
-                    m[a as usize] = 1;
-                }
-                let c = self.sim.config();
-                m[Action::Swap as usize] = c.allow_swap as i8;
-                m[Action::ForcedDrop as usize] = c.allow_forced_drop as i8;
-            }
-        }
-        m
+        self.sim.action_mask().map(i8::from)
     }
 
     fn obs_array<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {

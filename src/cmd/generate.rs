@@ -466,7 +466,7 @@ fn eval(args: &GenerateArgs, params: &AgentParams) -> Result<()> {
                 let config = TrialConfig::new(config.clone(), seed, seats).with_params(params);
                 let mut trial = Trial::new(config)?;
                 let sealed = sealed_starts(trial.sim());
-                Ok((f64::from(play(&mut trial).score), sealed))
+                Ok((f64::from(play(&mut trial)?.score), sealed))
             })?;
             let scores: Vec<f64> = runs.iter().map(|r| r.0).collect();
             means.push(mean_ci95(&scores));
@@ -598,7 +598,7 @@ mod tests {
         assert_eq!(seats.iter().filter(|s| s.is_human()).count(), 1);
         let mut trial = Trial::new(TrialConfig::new(config.clone(), 3, seats)).unwrap();
         let start = trial.sim().agents().to_vec();
-        play(&mut trial);
+        play(&mut trial).unwrap();
         let end = trial.sim().agents();
         assert_eq!((end[i].cell, end[i].dir), (start[i].cell, start[i].dir));
         let moved = (0..N_AGENTS)

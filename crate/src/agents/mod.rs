@@ -26,6 +26,7 @@
 mod agent;
 mod belief;
 mod comms;
+pub mod learned;
 mod params;
 mod path;
 mod plan_map;

@@ -628,6 +628,26 @@ impl GridSim {
     pub fn done(&self) -> bool {
         self.phase == Phase::Ended
     }
+    /// Which of [`Action::ALL`] the phase and the config allow (the
+    /// simulator refuses the others with `not_allowed`; every other refusal
+    /// depends on what the agent faces). The same for every agent: planning
+    /// allows `still` only, the mission the basic actions plus `swap` and
+    /// `forced_drop` where the config enables them.
+    pub fn action_mask(&self) -> [bool; Action::ALL.len()] {
+        let mut m = [false; Action::ALL.len()];
+        match self.phase {
+            Phase::Ended => {}
+            Phase::Planning => m[Action::Still as usize] = true,
+            Phase::Mission => {
+                for a in Action::BASIC {
+                    m[a as usize] = true;
+                }
+                m[Action::Swap as usize] = self.config.allow_swap;
+                m[Action::ForcedDrop as usize] = self.config.allow_forced_drop;
+            }
+        }
+        m
+    }
     /// Team score M1.
     pub fn score(&self) -> u32 {
         self.score

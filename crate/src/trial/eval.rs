@@ -47,25 +47,22 @@ pub fn run_episode(
 ) -> Result<EpisodeResult, TrialError> {
     let config = TrialConfig::new(config.clone(), seed, players.seats()).with_params(params);
     let mut trial = Trial::new(config)?;
-    Ok(play(&mut trial))
+    play(&mut trial)
 }
 
-/// Plays `trial` to its end; its human seats, if any, stand still.
-pub fn play(trial: &mut Trial) -> EpisodeResult {
+/// Plays `trial` to its end; its human seats, if any, stand still. Fails
+/// only when a learned seat's model does.
+pub fn play(trial: &mut Trial) -> Result<EpisodeResult, TrialError> {
     while !trial.done() {
-        // Nothing a trial can refuse here: it is running, and human seats
-        // get no input.
-        trial
-            .step(&[None; N_AGENTS], 0)
-            .expect("a running trial steps");
+        trial.step(&[None; N_AGENTS], 0)?;
     }
     let sim = trial.sim();
-    EpisodeResult {
+    Ok(EpisodeResult {
         seed: sim.seeds().parent,
         score: sim.score(),
         steps: sim.step_count(),
         state_hash: sim.state_hash(),
-    }
+    })
 }
 
 /// Agents whose start cell has no path, on the plan, to any victim (an

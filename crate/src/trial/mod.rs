@@ -32,6 +32,7 @@ pub use advisor::{Advice, Advisor, AdvisorContext, Directive, RELAYED_TTL_STEPS}
 pub use eval::{EpisodeResult, Players, play, run_episode, sealed_starts};
 pub use frame::PlayerFrame;
 
+use crate::agents::learned::{LearnedError, LearnedTeam, Policy};
 use crate::agents::{AgentParams, MsgId, MsgKind, ParamsError, RandomTeam, Team, priority};
 use crate::features::{FeatureRow, FeatureWindows};
 use crate::grid::{
@@ -43,6 +44,7 @@ use crate::log::{
     RecordError, Recorder, SeatData, SeatReason, StopReason, VictimCounts,
 };
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Who plays a seat.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,6 +59,9 @@ pub enum Seat {
     Planner,
     /// Uniformly random basic actions (the evaluation baseline).
     Random,
+    /// A learned policy ([`crate::agents::learned`]): the trial's
+    /// [`TrialConfig::policy`].
+    Learned,
 }
 
 impl Seat {
@@ -91,6 +96,8 @@ pub struct TrialConfig {
     pub params: [AgentParams; N_AGENTS],
     /// The session log to write; `None` records nothing (evaluation, training).
     pub log: Option<LogSpec>,
+    /// The model of `Learned` seats (needed when a seat is, or becomes, one).
+    pub policy: Option<Arc<dyn Policy>>,
 }
 
 impl TrialConfig {
@@ -103,7 +110,14 @@ impl TrialConfig {
             seats,
             params: Default::default(),
             log: None,
+            policy: None,
         }
+    }
+
+    /// The model `Learned` seats play with.
+    pub fn with_policy(mut self, policy: Arc<dyn Policy>) -> TrialConfig {
+        self.policy = Some(policy);
+        self
     }
 
     /// The same parameters for every agent.
@@ -140,6 +154,10 @@ pub enum TrialError {
         seat: usize,
         seat_kind: &'static str,
     },
+    #[error("seat {seat} is a learned teammate, and the trial has no model for it")]
+    NoPolicy { seat: usize },
+    #[error(transparent)]
+    Learned(#[from] LearnedError),
 }
 
 /// What one tick produced (for the producer: it names hidden state, so it is
@@ -175,6 +193,9 @@ pub struct Trial {
     /// handed to an agent mid-trial).
     params: [AgentParams; N_AGENTS],
     random: Option<RandomTeam>,
+    /// The model of learned seats, and their team (made when a seat first is one).
+    policy: Option<Arc<dyn Policy>>,
+    learned: Option<LearnedTeam>,
     queued: [Option<AgentInput>; N_AGENTS],
     recorder: Option<Recorder>,
     advisors: Vec<Box<dyn Advisor>>,
@@ -205,7 +226,7 @@ impl Trial {
     /// [`Trial::take_lines`] or of the first report).
     pub fn new(config: TrialConfig) -> Result<Trial, TrialError> {
         let sim = GridSim::new(config.grid, config.seed)?;
-        Trial::with_sim(sim, config.seats, config.params, config.log)
+        Trial::build(sim, config.seats, config.params, config.policy, config.log)
     }
 
     /// A trial of `sim`, which must not have stepped yet (for callers that
@@ -214,6 +235,16 @@ impl Trial {
         sim: GridSim,
         seats: [Seat; N_AGENTS],
         params: [AgentParams; N_AGENTS],
+        log: Option<LogSpec>,
+    ) -> Result<Trial, TrialError> {
+        Trial::build(sim, seats, params, None, log)
+    }
+
+    fn build(
+        sim: GridSim,
+        seats: [Seat; N_AGENTS],
+        params: [AgentParams; N_AGENTS],
+        policy: Option<Arc<dyn Policy>>,
         log: Option<LogSpec>,
     ) -> Result<Trial, TrialError> {
         if sim.step_count() != 0 {
@@ -233,10 +264,23 @@ impl Trial {
             None
         };
         let random = seats.contains(&Seat::Random).then(|| RandomTeam::new(&sim));
+        let learned = match seats.iter().position(|s| *s == Seat::Learned) {
+            None => None,
+            Some(seat) => {
+                let policy = policy.clone().ok_or(TrialError::NoPolicy { seat })?;
+                Some(LearnedTeam::new(&sim, policy)?)
+            }
+        };
         let mut players = PlayerSpec::ai_team(sim.config());
-        for (p, s) in players.iter_mut().zip(&seats) {
-            if let Seat::Human { name } = s {
-                *p = PlayerSpec::new(PlayerKind::Human, name.clone());
+        for (i, (p, s)) in players.iter_mut().zip(&seats).enumerate() {
+            match s {
+                Seat::Human { name } => *p = PlayerSpec::new(PlayerKind::Human, name.clone()),
+                // The log says which seats the model played.
+                Seat::Learned => {
+                    let role = sim.config().roles[i].name();
+                    *p = PlayerSpec::new(PlayerKind::Ai, format!("learned-{role}-{i}"));
+                }
+                _ => {}
             }
         }
         let mut outbox = Vec::new();
@@ -264,6 +308,8 @@ impl Trial {
             team,
             params,
             random,
+            policy,
+            learned,
             queued: [None; N_AGENTS],
             recorder,
             advisors: Vec::new(),
@@ -298,6 +344,7 @@ impl Trial {
             Seat::Human { .. } => "a person",
             Seat::Planner => "a planning agent",
             Seat::Random => "the random baseline",
+            Seat::Learned => "a learned teammate",
         };
         if std::mem::discriminant(current) == std::mem::discriminant(&to) {
             return Err(TrialError::SameSeat {
@@ -312,6 +359,10 @@ impl Trial {
             }
             Seat::Random if self.random.is_none() => {
                 self.random = Some(RandomTeam::new(&self.sim));
+            }
+            Seat::Learned if self.learned.is_none() => {
+                let policy = self.policy.clone().ok_or(TrialError::NoPolicy { seat })?;
+                self.learned = Some(LearnedTeam::new(&self.sim, policy)?);
             }
             _ => {}
         }
@@ -474,6 +525,11 @@ impl Trial {
                     .as_mut()
                     .expect("a random team exists when a seat is random")
                     .act_for(i),
+                Seat::Learned => self
+                    .learned
+                    .as_mut()
+                    .expect("a learned team exists when a seat is learned")
+                    .act_for(&mut self.sim, i)?,
             };
         }
         // The AI teammates' chat of this tick (people's was recorded when sent).
@@ -599,6 +655,7 @@ impl Trial {
         let mut sim = self.sim.clone();
         let mut team = self.team.clone();
         let mut random = self.random.clone();
+        let mut learned = self.learned.clone();
         if let Some(seed) = seed {
             sim.reseed(seed);
             if let Some(t) = team.as_mut() {
@@ -606,6 +663,9 @@ impl Trial {
             }
             if let Some(r) = random.as_mut() {
                 r.reseed(seed);
+            }
+            if let Some(l) = learned.as_mut() {
+                l.reseed(seed);
             }
         }
         Trial {
@@ -615,6 +675,8 @@ impl Trial {
             team,
             params: self.params.clone(),
             random,
+            policy: self.policy.clone(),
+            learned,
             queued: self.queued,
             recorder: None,
             advisors: Vec::new(),

@@ -613,3 +613,109 @@ fn messages_and_interventions_by_hand_reach_their_addressees_and_replay() {
             .any(|c| c.sender == "experimenter" && c.addressees == ["bo"])
     );
 }
+
+/// A stand-in model whose logits depend on what the agent sees: it walks
+/// forward while its observation shows more than its own cell, and turns
+/// otherwise (so its actions follow the observation, as a model's do).
+#[derive(Debug)]
+struct Looker(usize, usize);
+
+impl Policy for Looker {
+    fn grid(&self) -> (usize, usize) {
+        (self.0, self.1)
+    }
+    fn logits(&self, obs: &[f32]) -> Result<[f32; 10], String> {
+        let seen = obs.iter().filter(|&&v| v > 0.0).count() as f32;
+        let mut l = [0.0; 10];
+        l[Action::Forward1 as usize] = seen / 10.0;
+        l[Action::TurnLeft as usize] = 3.0;
+        Ok(l)
+    }
+}
+
+fn top_left(steps: u32) -> GridConfig {
+    GridConfig {
+        region: "top-left".into(),
+        ..short("saturn-a", steps)
+    }
+}
+
+fn looker(config: &GridConfig) -> Arc<dyn Policy> {
+    let sim = GridSim::new(config.clone(), 1).unwrap();
+    Arc::new(Looker(sim.building().height, sim.building().width))
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn learned_seats_play_from_the_model_and_their_log_replays_without_it() {
+    let config = top_left(120);
+    let seats = [Seat::human("ada"), Seat::Learned, Seat::Learned];
+    let tc = TrialConfig::new(config.clone(), 5, seats.clone())
+        .with_policy(looker(&config))
+        .logged(spec("learned"));
+    let mut trial = Trial::new(tc).unwrap();
+    let lines = run_to_end(&mut trial);
+    let text = text(&lines);
+    let parsed = parse_log(&text).unwrap();
+    let Some(crate::log::Data::TrialStart(start)) = parsed.first().map(|m| &m.data) else {
+        panic!("no trial start");
+    };
+    assert_eq!(start.players[1].participant_id, "learned-engineer-1");
+    assert_eq!(start.players[2].participant_id, "learned-transporter-2");
+    // The model's seats moved and turned (the person stood still).
+    let moved = parsed
+        .iter()
+        .filter_map(|m| match &m.data {
+            crate::log::Data::State(s) => Some(s),
+            _ => None,
+        })
+        .flat_map(|s| &s.inputs[1..])
+        .filter(|a| a.action != Action::Still)
+        .count();
+    assert!(moved > 100, "{moved} actions other than still");
+    // The log holds the model's actions: replay needs no model.
+    let report = replay(&parsed).unwrap();
+    assert_eq!(report.state_hash, trial.sim().state_hash());
+    // The same seed and model play the same episode.
+    let again = Trial::new(
+        TrialConfig::new(config.clone(), 5, seats)
+            .with_policy(looker(&config))
+            .logged(spec("learned")),
+    );
+    let mut again = again.unwrap();
+    run_to_end(&mut again);
+    assert_eq!(again.sim().state_hash(), trial.sim().state_hash());
+}
+
+#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn a_learned_seat_needs_a_model_of_its_grid() {
+    let config = top_left(20);
+    let seats = [Seat::Planner, Seat::Learned, Seat::Planner];
+    let e = Trial::new(TrialConfig::new(config.clone(), 5, seats)).unwrap_err();
+    assert!(matches!(e, TrialError::NoPolicy { seat: 1 }), "{e}");
+    // A model of another grid: refused, naming both sizes.
+    let full = short("saturn-a", 20);
+    let seats = [Seat::Planner, Seat::Learned, Seat::Planner];
+    let e = Trial::new(TrialConfig::new(full, 5, seats).with_policy(looker(&config))).unwrap_err();
+    assert!(e.to_string().contains("trained on a"), "{e}");
+    // A person's seat handed to the model mid-trial, and back.
+    let mut trial = Trial::new(
+        TrialConfig::new(
+            config.clone(),
+            5,
+            [Seat::human("ada"), Seat::Planner, Seat::Planner],
+        )
+        .with_policy(looker(&config)),
+    )
+    .unwrap();
+    trial.step(&[None; N_AGENTS], 0).unwrap();
+    trial
+        .set_seat(0, Seat::Learned, SeatReason::Disconnected, 0)
+        .unwrap();
+    let r = trial.step(&[None; N_AGENTS], 0).unwrap();
+    assert_ne!(r.inputs[0].action, Action::Still);
+    trial
+        .set_seat(0, Seat::human("ada"), SeatReason::Returned, 0)
+        .unwrap();
+}
