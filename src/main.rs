@@ -58,6 +58,12 @@ enum Command {
     /// (exit 1: unreadable or malformed, 2: divergence); --serve then opens
     /// it in the browser's watch view.
     Replay(cmd::replay::ReplayArgs),
+    /// The learned teammate (the shipped ONNX policy): its M1 as a team of
+    /// three and next to the planning agents, against the agents alone.
+    Teammates {
+        #[command(subcommand)]
+        command: cmd::teammates::TeammatesCommand,
+    },
 }
 
 fn main() {
@@ -70,6 +76,7 @@ fn main() {
         Command::Features(args) => cmd::features::run(&args),
         Command::Calibrate(args) => cmd::calibrate::run(&args),
         Command::Advisor { command } => cmd::advisor::run(command),
+        Command::Teammates { command } => cmd::teammates::run(command),
         Command::Replay(args) => match cmd::replay::main(&args) {
             0 => Ok(()),
             code => std::process::exit(code),

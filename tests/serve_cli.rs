@@ -27,6 +27,7 @@ fn a_killed_server_leaves_a_log_that_replays_and_closes_it_on_restart() {
             speed: Some(10),
             planning: Some(false),
             mission_steps: Some(3000),
+            ..TeamOptions::default()
         };
         let step = Arc::new(AtomicU32::new(0));
         for role in Role::ALL {

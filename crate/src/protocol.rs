@@ -19,7 +19,7 @@
 //! name the field that is wrong.
 
 use crate::grid::layout::CHANNELS;
-use crate::grid::{AgentInput, CompactObs, Dir, OwnEvent, Phase};
+use crate::grid::{AgentInput, CompactObs, Dir, GridConfig, OwnEvent, Phase};
 use crate::log::{ChatData, InterventionData, Message, StopReason, VictimCounts};
 use crate::map::CellIdx;
 use crate::role::Role;
@@ -118,6 +118,21 @@ pub struct TeamOptions {
     /// tutorials; the mission's own length when `None`).
     #[serde(default)]
     pub mission_steps: Option<u32>,
+    /// Who plays the seats no person holds (the planning agents when `None`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teammates: Option<Teammates>,
+}
+
+/// The AI teammates of a hosted team.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Teammates {
+    /// The faux-human planning agents.
+    Agents,
+    /// The server's learned teammate (`crate::agents::learned`): the trial
+    /// is the environment the model was trained in (its card's config), so
+    /// `mission` and `mission_steps` must be left out.
+    Learned,
 }
 
 /// One quick-chat request a page offers: a button labelled `label` that
@@ -190,6 +205,12 @@ pub enum ServerMsg {
         /// The quick-chat requests the AI teammates understand, as buttons.
         #[serde(default)]
         quick_chat: Vec<QuickChatOption>,
+        /// The environment the team plays: the region of the mission whose
+        /// plan the page draws, and the rules (how close a second player
+        /// must be to a critical victim, which features are on). Public:
+        /// the same for every player of the team, and no seeds.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        config: Option<Box<GridConfig>>,
     },
     /// Who holds which seat (sent on every change before the start).
     Lobby { seats: Vec<SeatInfo> },
@@ -486,7 +507,7 @@ pub fn peek_protocol(text: &str) -> Option<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::{Action, GridConfig, MarkerCommand, MarkerKind, N_AGENTS};
+    use crate::grid::{Action, MarkerCommand, MarkerKind, N_AGENTS};
     use crate::trial::{Seat, Trial, TrialConfig};
 
     fn client_examples() -> Vec<ClientMsg> {
@@ -503,6 +524,7 @@ mod tests {
                     speed: Some(4),
                     planning: Some(false),
                     mission_steps: Some(400),
+                    teammates: Some(Teammates::Learned),
                 }),
             },
             ClientMsg::Hello {
@@ -673,6 +695,11 @@ mod tests {
                     command: "/medic".into(),
                     label: "Need medic".into(),
                 }],
+                config: Some(Box::new(GridConfig {
+                    region: "top-left".into(),
+                    critical_radius: 2,
+                    ..GridConfig::default()
+                })),
             },
             ServerMsg::Recall {
                 cells: vec![(12, [1, 0]), (13, [2, 1])],

@@ -115,6 +115,7 @@ async fn drive(cfg: &BenchConfig) -> Result<BenchReport> {
                 speed: Some(cfg.speed),
                 planning: Some(cfg.planning),
                 mission_steps: Some(3600),
+                ..TeamOptions::default()
             };
             let received = received.clone();
             let stop = stop.clone();

@@ -101,6 +101,20 @@ pub struct Config {
     /// The studies' database: `sqlite://…` or `postgres://…` (`None`:
     /// `DATA/study.db`).
     pub db: Option<String>,
+    /// The learned teammate a team may ask for (`TeamOptions::teammates`;
+    /// `usar serve` loads it; `None`: such teams are refused).
+    pub teammate: Option<LearnedTeammate>,
+}
+
+/// A learned teammate's model and the environment it was trained in (the
+/// trial a team with learned teammates plays). Like the advisor's models,
+/// it is loaded by the binary, so this crate never depends on a runtime.
+#[derive(Clone, Debug)]
+pub struct LearnedTeammate {
+    /// The model's name (its card's), for messages.
+    pub name: String,
+    pub policy: Arc<dyn usar_core::agents::learned::Policy>,
+    pub grid: usar_core::grid::GridConfig,
 }
 
 impl Config {
@@ -123,6 +137,7 @@ impl Config {
             advisors: Vec::new(),
             studies: Vec::new(),
             db: None,
+            teammate: None,
         }
     }
 
@@ -354,7 +369,7 @@ pub(crate) fn session_for(
             "the server is full; try again later".to_string(),
         ));
     }
-    let setup = session::Setup::from_options(options, shared.config.max_speed)
+    let setup = session::Setup::from_options(options, &shared.config)
         .map_err(|m| (ErrorCode::BadMessage, m))?;
     let id = new_session_id(&shared.config);
     Ok(spawn_session(shared, &mut reg, team, id, setup))

@@ -31,6 +31,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::{Interval, MissedTickBehavior};
+use usar_core::agents::learned::Policy;
 use usar_core::catalog::Catalog;
 use usar_core::grid::layout::{OBJECT, STATE};
 use usar_core::grid::{AgentInput, GridConfig, N_AGENTS};
@@ -38,7 +39,7 @@ use usar_core::log::{INTERVENTION_DURATION_MS, Intervention, InterventionData};
 use usar_core::log::{LateInput, Message as LogLine, SeatReason, StopReason, VictimCounts};
 use usar_core::protocol::{
     ClientMsg, ErrorCode, FrameDelta, MAX_MESSAGE_BYTES, PROTOCOL_VERSION, QuickChatOption,
-    SeatInfo, ServerMsg, TeamOptions,
+    SeatInfo, ServerMsg, TeamOptions, Teammates,
 };
 use usar_core::role::Role;
 use usar_core::trial::{LogSpec, PlayerFrame, Seat, Trial, TrialConfig};
@@ -352,6 +353,9 @@ pub struct Setup {
     pub reserve: Option<Reserve>,
     /// The advisor, when not the server's (a study condition's).
     pub advisor: Option<crate::AdvisorSource>,
+    /// The model of the AI seats, when the team asked for learned
+    /// teammates (else the planning agents play them).
+    pub learned: Option<Arc<dyn Policy>>,
 }
 
 impl Setup {
@@ -360,19 +364,36 @@ impl Setup {
         self.advisor.as_ref().unwrap_or(&config.advisor)
     }
 
-    pub fn from_options(o: Option<&TeamOptions>, max_speed: u32) -> Result<Setup, String> {
+    /// Who plays a seat no person holds, or one a person left.
+    pub fn ai_seat(&self) -> Seat {
+        if self.learned.is_some() {
+            Seat::Learned
+        } else {
+            Seat::Planner
+        }
+    }
+
+    /// The trial a team's options ask for, within the server's limits.
+    pub fn from_options(o: Option<&TeamOptions>, config: &crate::Config) -> Result<Setup, String> {
+        Setup::with_max_speed(o, config.max_speed, config.teammate.as_ref())
+    }
+
+    /// [`Setup::from_options`] with a speed limit of its own and `teammate`
+    /// the learned teammate the server has, if any.
+    pub fn with_max_speed(
+        o: Option<&TeamOptions>,
+        max_speed: u32,
+        teammate: Option<&crate::LearnedTeammate>,
+    ) -> Result<Setup, String> {
         let d = TeamOptions::default();
         let o = o.unwrap_or(&d);
+        if o.teammates == Some(Teammates::Learned) {
+            return Setup::learned(o, max_speed, teammate);
+        }
         let mission = o.mission.clone().unwrap_or_else(|| "saturn-a".to_string());
         Catalog::shared()
             .mission(&mission)
             .map_err(|e| e.to_string())?;
-        let speed = o.speed.unwrap_or(1);
-        if speed == 0 || speed > max_speed {
-            return Err(format!(
-                "speed {speed} is not allowed here (1 to {max_speed})"
-            ));
-        }
         if o.mission_steps.is_some_and(|s| s == 0 || s > 3600) {
             return Err("mission_steps must be 1 to 3600".to_string());
         }
@@ -383,20 +404,67 @@ impl Setup {
             ..GridConfig::default()
         };
         grid.validate().map_err(|e| e.to_string())?;
-        let seed = o.seed.unwrap_or_else(|| {
-            let mut b = [0u8; 8];
-            getrandom::fill(&mut b).expect("the operating system's random source");
-            usar_core::seed::parent_from_entropy(b)
-        });
         Ok(Setup {
             mission,
-            seed,
-            speed,
+            seed: o.seed.unwrap_or_else(new_seed),
+            speed: check_speed(o.speed, max_speed)?,
             grid,
             reserve: None,
             advisor: None,
+            learned: None,
         })
     }
+
+    /// A team with learned teammates plays the environment the model was
+    /// trained in (its card's config): the mission and its length are the
+    /// model's, so a team may not name them.
+    fn learned(
+        o: &TeamOptions,
+        max_speed: u32,
+        teammate: Option<&crate::LearnedTeammate>,
+    ) -> Result<Setup, String> {
+        let Some(t) = teammate else {
+            return Err("this server has no learned teammate (usar serve --teammate-model)".into());
+        };
+        let named = [
+            ("mission", o.mission.is_some()),
+            ("mission_steps", o.mission_steps.is_some()),
+            ("planning", o.planning.is_some()),
+        ];
+        if let Some((field, _)) = named.iter().find(|(_, set)| *set) {
+            return Err(format!(
+                "{field}: learned teammates play the environment their model {} was trained in \
+                 (mission {}, region {}); leave {field} out",
+                t.name, t.grid.mission, t.grid.region
+            ));
+        }
+        Ok(Setup {
+            mission: t.grid.mission.clone(),
+            seed: o.seed.unwrap_or_else(new_seed),
+            speed: check_speed(o.speed, max_speed)?,
+            grid: t.grid.clone(),
+            reserve: None,
+            advisor: None,
+            learned: Some(t.policy.clone()),
+        })
+    }
+}
+
+fn check_speed(speed: Option<u32>, max_speed: u32) -> Result<u32, String> {
+    let speed = speed.unwrap_or(1);
+    if speed == 0 || speed > max_speed {
+        return Err(format!(
+            "speed {speed} is not allowed here (1 to {max_speed})"
+        ));
+    }
+    Ok(speed)
+}
+
+/// A seed from the operating system's entropy (recorded in the log).
+fn new_seed() -> u64 {
+    let mut b = [0u8; 8];
+    getrandom::fill(&mut b).expect("the operating system's random source");
+    usar_core::seed::parent_from_entropy(b)
 }
 
 /// A person holding a seat.
@@ -644,7 +712,7 @@ impl Session {
         {
             let now = crate::unix_ms();
             if trial.seats()[i].is_human() {
-                let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+                let _ = trial.set_seat(i, self.setup.ai_seat(), SeatReason::Disconnected, now);
             }
             let _ = trial.seat_left(i, now);
             self.write_pending();
@@ -794,6 +862,7 @@ impl Session {
             mission: self.setup.mission.clone(),
             speed: self.setup.speed,
             quick_chat: quick_chat(),
+            config: Some(Box::new(self.setup.grid.clone())),
         };
         self.send(&conn, text(&welcome));
         if self.trial.is_some() {
@@ -892,6 +961,7 @@ impl Session {
                     mission: self.setup.mission.clone(),
                     speed: self.setup.speed,
                     quick_chat: quick_chat(),
+                    config: Some(Box::new(self.setup.grid.clone())),
                 };
                 self.send(&c, text(&m));
                 self.broadcast_lobby();
@@ -994,7 +1064,7 @@ impl Session {
         {
             let now = crate::unix_ms();
             if trial.seats()[i].is_human() {
-                let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+                let _ = trial.set_seat(i, self.setup.ai_seat(), SeatReason::Disconnected, now);
             }
             if left {
                 occ.gone = true;
@@ -1035,7 +1105,7 @@ impl Session {
     fn start(&mut self, ticker: &mut Option<Interval>) {
         let seats: [Seat; N_AGENTS] = std::array::from_fn(|i| match &self.seats[i] {
             Some(o) => Seat::human(o.pid.clone()),
-            None => Seat::Planner,
+            None => self.setup.ai_seat(),
         });
         let now = self.now_ms();
         let spec = LogSpec {
@@ -1043,7 +1113,9 @@ impl Session {
             source: "usar-server".to_string(),
             start_unix_ms: now,
         };
-        let config = TrialConfig::new(self.setup.grid.clone(), self.setup.seed, seats).logged(spec);
+        let mut config =
+            TrialConfig::new(self.setup.grid.clone(), self.setup.seed, seats).logged(spec);
+        config.policy.clone_from(&self.setup.learned);
         let mut trial = match Trial::new(config) {
             Ok(t) => t,
             Err(e) => return self.fail(&format!("the trial cannot start: {e}")),
@@ -1064,7 +1136,7 @@ impl Session {
             if let Some(o) = o
                 && o.conn.is_none()
             {
-                let _ = trial.set_seat(i, Seat::Planner, SeatReason::Disconnected, now);
+                let _ = trial.set_seat(i, self.setup.ai_seat(), SeatReason::Disconnected, now);
                 o.away_since.get_or_insert_with(Instant::now);
             }
         }
@@ -1687,6 +1759,7 @@ mod tests {
             speed: Some(8),
             planning: Some(false),
             mission_steps: Some(2000),
+            ..TeamOptions::default()
         };
         let handle = session_for(&shared, "SLOW", Some(&options)).unwrap();
         // Room for far more than 250 ms of frames at speed 8 (eight).

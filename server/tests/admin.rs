@@ -167,6 +167,7 @@ async fn the_console_lists_pauses_messages_intervenes_removes_and_ends() {
         speed: Some(4),
         planning: Some(false),
         mission_steps: Some(2400),
+        ..TeamOptions::default()
     };
     let medic = person(addr, "ADM", Role::Medic, &o).await;
     let engineer = person(addr, "ADM", Role::Engineer, &o).await;

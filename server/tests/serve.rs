@@ -27,6 +27,7 @@ fn short(steps: u32, speed: u32) -> TeamOptions {
         speed: Some(speed),
         planning: Some(false),
         mission_steps: Some(steps),
+        ..TeamOptions::default()
     }
 }
 

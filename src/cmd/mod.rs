@@ -10,7 +10,8 @@
 //! - [`calibrate`]: `usar calibrate`;
 //! - [`features`]: `usar features` (also the `.npz` writer of `generate --features`);
 //! - [`replay`]: `usar replay LOG`;
-//! - [`serve`]: `usar serve`.
+//! - [`serve`]: `usar serve`;
+//! - [`teammates`]: `usar teammates eval` (the learned teammate's M1).
 //!
 //! This is the only place that reads and writes files for `usar-core`.
 
@@ -25,6 +26,7 @@ pub mod maps;
 pub mod picture;
 pub mod replay;
 pub mod serve;
+pub mod teammates;
 
 /// The value parser of every `--seed`: a number, or `entropy` (the default),
 /// which draws the parent seed from the operating system and prints it, so

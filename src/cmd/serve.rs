@@ -8,9 +8,11 @@ use anyhow::{Context, Result};
 use clap::Args;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Duration;
 use usar_core::advisor::AdvisorMode;
-use usar_server::{AdvisorSource, Config};
+use usar_forecast::PolicyModel;
+use usar_server::{AdvisorSource, Config, LearnedTeammate};
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
@@ -63,6 +65,13 @@ pub struct ServeArgs {
     /// directory, or else from --dir.
     #[command(flatten)]
     pub models: AdvisorOpts,
+    /// The learned teammate a team may ask for (`&teammates=learned`;
+    /// ONNX, its card beside it), read like the advisor's models.
+    #[arg(long, default_value = crate::cmd::teammates::TEAMMATE_MODEL)]
+    pub teammate_model: PathBuf,
+    /// Serve no learned teammate (teams that ask for one are refused).
+    #[arg(long)]
+    pub no_teammate: bool,
 }
 
 pub fn run(args: &ServeArgs) -> Result<()> {
@@ -77,6 +86,9 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.spectate = args.spectate;
     config.instance.clone_from(&args.instance);
     config.advisor = advisor_source(args, args.advisor)?;
+    if !args.no_teammate {
+        config.teammate = Some(teammate(args)?);
+    }
     for path in &args.study {
         config
             .studies
@@ -104,9 +116,15 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         ""
     };
     let studies: Vec<String> = config.studies.iter().map(|s| s.name.clone()).collect();
+    let teammate = config.teammate.as_ref().map(|t| t.name.clone());
     serve(config, |addr| {
         println!("serving {} at http://{addr}/{page}", args.dir.display());
         println!("play together: http://{addr}/play?team=CODE (any code; share the link)");
+        if let Some(t) = &teammate {
+            println!(
+                "learned teammates ({t}): http://{addr}/index.html?mode=solo&teammates=learned&role=medic"
+            );
+        }
         for name in &studies {
             println!(
                 "study {name}: http://{addr}/study/{name}?PROLIFIC_PID=ID&STUDY_ID=S&SESSION_ID=X"
@@ -169,21 +187,39 @@ fn admin_token(args: &ServeArgs) -> Result<Option<(String, bool)>> {
     Ok(Some((b.iter().map(|x| format!("{x:02x}")).collect(), true)))
 }
 
+/// A model path as given, or else under --dir.
+fn under_dir(args: &ServeArgs, p: &Path) -> PathBuf {
+    if p.is_relative() && !p.exists() {
+        args.dir.join(p)
+    } else {
+        p.to_path_buf()
+    }
+}
+
+/// The learned teammate, loaded once and shared by every session that asks.
+fn teammate(args: &ServeArgs) -> Result<LearnedTeammate> {
+    let path = under_dir(args, &args.teammate_model);
+    let model = PolicyModel::from_path(&path).with_context(|| {
+        format!(
+            "loading the learned teammate {} (name another with --teammate-model, or serve with --no-teammate)",
+            path.display()
+        )
+    })?;
+    Ok(LearnedTeammate {
+        name: model.card().name.clone(),
+        grid: model.grid_config().clone(),
+        policy: Arc::new(model),
+    })
+}
+
 /// The sessions' advisor: its models loaded once, shared by every session.
 fn advisor_source(args: &ServeArgs, mode: AdvisorMode) -> Result<AdvisorSource> {
     if mode == AdvisorMode::Off {
         return Ok(AdvisorSource::off());
     }
-    let under_dir = |p: &Path| {
-        if p.is_relative() && !p.exists() {
-            args.dir.join(p)
-        } else {
-            p.to_path_buf()
-        }
-    };
     let opts = AdvisorOpts {
-        advisor_forecast: under_dir(&args.models.advisor_forecast),
-        advisor_model: under_dir(&args.models.advisor_model),
+        advisor_forecast: under_dir(args, &args.models.advisor_forecast),
+        advisor_model: under_dir(args, &args.models.advisor_model),
     };
     let advisors = Advisors::load(&opts, &[mode]).with_context(|| {
         format!(

@@ -59,6 +59,9 @@ pub struct Welcome {
     /// The team's ticks per 250 ms.
     pub speed: u32,
     pub quick_chat: Vec<QuickChatOption>,
+    /// The region and rules the team plays (`None` from an older server:
+    /// the mission's whole building with the default rules).
+    pub config: Option<usar_core::grid::GridConfig>,
 }
 
 /// How the mission ended (`ServerMsg::Ended`).
@@ -192,6 +195,7 @@ impl Remote {
                 mission,
                 speed,
                 quick_chat,
+                config,
             } => {
                 self.welcome = Some(Welcome {
                     team,
@@ -201,6 +205,7 @@ impl Remote {
                     mission,
                     speed: speed.max(1),
                     quick_chat,
+                    config: config.map(|c| *c),
                 });
                 Update::Welcome
             }
@@ -459,6 +464,7 @@ mod tests {
                 command: "/help".into(),
                 label: "Need help".into(),
             }],
+            config: None,
         }
     }
 

@@ -1081,7 +1081,8 @@ impl Inner {
             ..TeamOptions::default()
         };
         let mut setup =
-            match Setup::from_options(Some(&options), c.speed.max(shared.config.max_speed)) {
+            match Setup::with_max_speed(Some(&options), c.speed.max(shared.config.max_speed), None)
+            {
                 Ok(s) => s,
                 Err(e) => {
                     // Checked when the study was read; cannot happen.
