@@ -120,7 +120,7 @@ async function firstLoad(browser, base) {
   const page = await browser.newPage();
   const bodies = [];
   page.on('response', (r) => {
-    if (r.url().startsWith(base) && r.ok()) bodies.push(r.body().then((b) => [new URL(r.url()).pathname, b]));
+    if (r.url().startsWith(base) && r.ok()) bodies.push(body(r));
   });
   const url = base + MODES.solo;
   await page.goto(url);
@@ -140,9 +140,16 @@ async function firstLoad(browser, base) {
   return { files, firstFrameMs, backend };
 }
 
+/** A response's [path, body], or null when the page closed before its body
+ * arrived (a model fetched after the first frame, when the bench has moved
+ * on): such a rejection must not end the bench as an unhandled one. */
+function body(r) {
+  return r.body().then((b) => [new URL(r.url()).pathname, b], () => null);
+}
+
 /** [path, body] promises as {path, bytes, gz_bytes}. */
 async function gzipped(bodies) {
-  return (await Promise.all(bodies)).map(([path, body]) => ({
+  return (await Promise.all(bodies)).filter((x) => x !== null).map(([path, body]) => ({
     path: path === '/' ? '/index.html' : path,
     bytes: body.length,
     gz_bytes: gzipSync(body, { level: 9 }).length,
@@ -154,7 +161,7 @@ async function forecastLoad(browser, base, forecasts) {
   const page = await browser.newPage();
   const bodies = [];
   page.on('response', (r) => {
-    if (r.url().startsWith(base) && r.ok()) bodies.push(r.body().then((b) => [new URL(r.url()).pathname, b]));
+    if (r.url().startsWith(base) && r.ok()) bodies.push(body(r));
   });
   // One sample per forecast: #perf's figure is set just before #forecast's window.
   await page.addInitScript(() => {

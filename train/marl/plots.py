@@ -95,7 +95,7 @@ def main(argv=None) -> None:
     panel(runs, ["gat", "gat-onehot"], REGIONS, a.figures / "fig4.7-indexing.png",
           "Figure 4.7: agent indexing, action mask vs one-hot id", baselines)
     if ("full", "gat") in runs:
-        panel(runs, ["gat"], ["full"], a.figures / "full-building.png", "Full building (79 nodes)", baselines)
+        panel(runs, ["gat", "commnet"], ["full"], a.figures / "full-building.png", "Full building (79 nodes)", baselines)
     # Figure 4.5: the preconditions on the middle region.
     keys = ["rubble_cleared", "regular_stabilized", "critical_stabilized", "evacuated"]
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.3))

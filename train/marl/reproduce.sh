@@ -11,8 +11,8 @@
 #
 # Environment: STEPS (joint env steps of the gat and gat-nocomm runs,
 # default 25000), STEPS_OTHERS (of gat-onehot, CommNet and G2ANet, default
-# 15000), EVAL_EVERY (default 5000), FULL (run: also the method on the
-# full 79-node building, STEPS steps), JOBS (runs in parallel, default 3), VENV, CARGO_TARGET_DIR, USAR (the CLI, for the
+# 15000), EVAL_EVERY (default 5000), FULL (run: also the method and
+# CommNet on the full 79-node building, FULL_STEPS steps, default 60000), JOBS (runs in parallel, default 3), VENV, CARGO_TARGET_DIR, USAR (the CLI, for the
 # greedy baseline; built when missing), QMIX (run: also QMix and VDN from BenchMARL,
 # about 15 frames/s here, so off by default; see docs/learning.md),
 # QMIX_FRAMES (frames per QMix/VDN run, default 6000).
@@ -24,6 +24,7 @@ STEPS=${STEPS:-25000}
 STEPS_OTHERS=${STEPS_OTHERS:-15000}
 EVAL_EVERY=${EVAL_EVERY:-5000}
 FULL=${FULL:-skip}
+FULL_STEPS=${FULL_STEPS:-60000}
 JOBS=${JOBS:-3}
 VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
@@ -56,7 +57,7 @@ stamp "training: $STEPS joint steps (gat, gat-nocomm), $STEPS_OTHERS (gat-onehot
     for m in gat-onehot commnet g2anet; do
         for r in left middle right; do echo "$r $m $STEPS_OTHERS"; done
     done
-    if [ "$FULL" != skip ]; then echo "full gat $STEPS"; fi
+    if [ "$FULL" != skip ]; then echo "full gat $FULL_STEPS"; echo "full commnet $FULL_STEPS"; fi
 } | (cd train && xargs -P "$JOBS" -L 1 bash -c \
     'nice -n 15 "$0" -W ignore -m marl.train --region "$1" --method "$2" --steps "$3" --eval-every '"$EVAL_EVERY"' --out marl/runs/"$1"-"$2" > marl/runs/"$1"-"$2".log 2>&1 && tail -1 marl/runs/"$1"-"$2".log' "$PY")
 lap train
