@@ -359,6 +359,15 @@ impl Config {
                 ));
             }
         }
+        // The score forecaster was trained on whole missions; the learned
+        // teammates' region is not one, so its projection would mislead.
+        if learned && self.forecast == Some(true) {
+            return Err(ConfigError::new(
+                "forecast",
+                "forecast cannot be on with teammates=learned: the forecasting model was trained on whole missions, not on the learned teammates' region",
+            ));
+        }
+        let forecast = self.forecast.unwrap_or(!learned);
         if hosted && teammates == "random" {
             return Err(ConfigError::new(
                 "teammates",
@@ -436,7 +445,7 @@ impl Config {
             speed,
             teammates: Some(teammates.clone()),
             advisor: Some(advisor.name().to_string()),
-            forecast: Some(self.forecast.unwrap_or(true)),
+            forecast: Some(forecast),
             mission_steps: self.mission_steps,
             planning: self.planning,
             server: self.server.clone(),
@@ -477,7 +486,7 @@ impl Config {
                 },
             },
             protocol: self.protocol,
-            forecast: self.forecast.unwrap_or(true),
+            forecast,
             advisor: Ok(advisor),
             teammates: match teammates.as_str() {
                 "random" => Seat::Random,
@@ -651,7 +660,15 @@ mod tests {
         assert_eq!(c.mission, None, "the card names the mission");
         assert_eq!(c.teammates.as_deref(), Some("learned"));
         assert_eq!(p.options.teammates, None, "solo sends no team options");
+        assert!(!p.forecast, "no whole-mission forecast on the region");
         assert_eq!(c.resolve(1).unwrap().0, c, "a fixed point");
+        let e = refused(r#"{"teammates":"learned","forecast":true}"#);
+        assert_eq!(e.field, "forecast");
+        let (_, p) = config(r#"{"teammates":"learned","forecast":false}"#)
+            .unwrap()
+            .resolve(1)
+            .unwrap();
+        assert!(!p.forecast);
 
         let (r, p) = config(r#"{"mode":"play","team":"L1","teammates":"learned","speed":4}"#)
             .unwrap()
