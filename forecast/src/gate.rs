@@ -169,16 +169,7 @@ impl GateModel {
             .map_err(model_err)?
             .into_optimized()
             .map_err(model_err)?;
-        let out = graph.output_fact(0).map_err(model_err)?;
-        let out_shape = out.shape.as_concrete().map(<[usize]>::to_vec);
-        if out.datum_type != f32::datum_type() || out_shape.as_deref() != Some(&[1][..]) {
-            return Err(ForecastError::ModelMismatch {
-                what: "output",
-                found: format!("{out:?}"),
-                card: format!("f32 {}", shape_text(&card.output.shape)),
-            });
-        }
-        let plan = graph.into_runnable().map_err(model_err)?;
+        let plan = runnable(graph, &[1], &card.output.shape)?;
         Ok(GateModel {
             plan,
             card,
@@ -246,6 +237,25 @@ impl Gate for GateModel {
     fn expected_gain(&mut self, input: &[f32; GATE_INPUTS]) -> Result<f32, String> {
         GateModel::expected_gain(self, input).map_err(|e| e.to_string())
     }
+}
+
+/// The optimized graph's plan, once its output is f32 of shape `want` (the
+/// batch fixed to one); `card` is the card's output shape, for the error.
+pub(crate) fn runnable(
+    graph: TypedModel,
+    want: &[usize],
+    card: &[CardDim],
+) -> Result<Arc<TypedRunnableModel>, ForecastError> {
+    let out = graph.output_fact(0).map_err(model_err)?;
+    let shape = out.shape.as_concrete().map(<[usize]>::to_vec);
+    if out.datum_type != f32::datum_type() || shape.as_deref() != Some(want) {
+        return Err(ForecastError::ModelMismatch {
+            what: "output",
+            found: format!("{out:?}"),
+            card: format!("f32 {}", shape_text(card)),
+        });
+    }
+    graph.into_runnable().map_err(model_err)
 }
 
 /// The graph's one input and one output against the card, before the batch

@@ -11,7 +11,7 @@
 //! laid out differently from the one it learned from.
 
 use crate::card::{mismatch, read_card};
-use crate::gate::{CardDim, CardTensor, shape_text};
+use crate::gate::{CardDim, CardTensor, runnable, shape_text};
 use crate::{ForecastError, check_names, model_err, run_err};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -75,15 +75,7 @@ pub struct PolicyCard {
 
 /// The serde names of [`Action::ALL`], the order of a policy's logits.
 pub fn action_names() -> Vec<String> {
-    Action::ALL
-        .iter()
-        .map(|a| {
-            serde_json::to_value(a)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default()
-        })
-        .collect()
+    Action::ALL.map(|a| a.name().to_string()).to_vec()
 }
 
 impl PolicyCard {
@@ -224,17 +216,7 @@ impl PolicyModel {
             .map_err(model_err)?
             .into_optimized()
             .map_err(model_err)?;
-        let out = graph.output_fact(0).map_err(model_err)?;
-        let out_shape = out.shape.as_concrete().map(<[usize]>::to_vec);
-        if out.datum_type != f32::datum_type() || out_shape.as_deref() != Some(&[1, N_ACTIONS][..])
-        {
-            return Err(ForecastError::ModelMismatch {
-                what: "output",
-                found: format!("{out:?}"),
-                card: format!("f32 {}", shape_text(&card.output.shape)),
-            });
-        }
-        let plan = graph.into_runnable().map_err(model_err)?;
+        let plan = runnable(graph, &[1, N_ACTIONS], &card.output.shape)?;
         Ok(PolicyModel {
             plan,
             card,

@@ -222,16 +222,8 @@ impl GridCore {
 
     /// Action names in index order.
     #[staticmethod]
-    fn action_names() -> PyResult<Vec<String>> {
-        Action::ALL
-            .iter()
-            .map(|a| {
-                serde_json::to_value(a)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_string))
-                    .ok_or_else(|| PyValueError::new_err("unnamed action"))
-            })
-            .collect()
+    fn action_names() -> Vec<&'static str> {
+        Action::ALL.map(Action::name).to_vec()
     }
 
     /// Runs `actions` (int (T, 3)) from a reset with `seed` in one Rust loop,

@@ -59,6 +59,34 @@ impl Action {
     pub fn from_index(i: u8) -> Option<Action> {
         Action::ALL.get(i as usize).copied()
     }
+
+    /// The action's name in logs and configs (its serde name).
+    pub fn name(self) -> &'static str {
+        match self {
+            Action::Still => "still",
+            Action::Forward1 => "forward_1",
+            Action::Forward2 => "forward_2",
+            Action::Forward3 => "forward_3",
+            Action::TurnLeft => "turn_left",
+            Action::TurnRight => "turn_right",
+            Action::Toggle => "toggle",
+            Action::PickUp => "pick_up",
+            Action::Swap => "swap",
+            Action::ForcedDrop => "forced_drop",
+        }
+    }
+}
+
+#[cfg(test)]
+mod action_tests {
+    use super::Action;
+
+    #[test]
+    fn names_are_the_serde_names() {
+        for a in Action::ALL {
+            assert_eq!(serde_json::to_value(a).unwrap(), a.name(), "{a:?}");
+        }
+    }
 }
 
 /// The eight marker blocks of Study 3.
