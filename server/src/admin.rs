@@ -279,14 +279,7 @@ async fn session_log(
 
 /// Sends `action` to live session `id` and answers with what it did.
 async fn act(shared: &Shared, id: &str, action: AdminAction) -> Response {
-    let handle = shared
-        .registry
-        .lock()
-        .expect("registry lock")
-        .ids
-        .get(id)
-        .cloned();
-    let Some(handle) = handle else {
+    let Some(handle) = shared.session(id) else {
         return error(StatusCode::NOT_FOUND, "no live session has this id");
     };
     let (reply, answer) = oneshot::channel();
@@ -425,14 +418,7 @@ async fn remove(
         Ok(b) => b,
         Err(r) => return r,
     };
-    let handle = shared
-        .registry
-        .lock()
-        .expect("registry lock")
-        .ids
-        .get(&id)
-        .cloned();
-    let Some(handle) = handle else {
+    let Some(handle) = shared.session(&id) else {
         return error(StatusCode::NOT_FOUND, "no live session has this id");
     };
     let (_, by_id) = study_sessions(&shared).await;

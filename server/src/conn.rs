@@ -280,14 +280,7 @@ async fn first_message(shared: &Arc<Shared>, conn: &Conn, text: &str) -> Step {
             }
         }
         ClientMsg::Watch { session, .. } => {
-            let handle = shared
-                .registry
-                .lock()
-                .expect("registry lock")
-                .ids
-                .get(&session)
-                .cloned();
-            let Some(handle) = handle else {
+            let Some(handle) = shared.session(&session) else {
                 return Step::Refused(
                     ErrorCode::UnknownSession,
                     format!("no live session has the id `{}`", clip(&session)),

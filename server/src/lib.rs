@@ -209,6 +209,18 @@ pub(crate) struct Shared {
     pub studies: study::Studies,
 }
 
+impl Shared {
+    /// The live session `id`, if there is one.
+    pub(crate) fn session(&self, id: &str) -> Option<session::Handle> {
+        self.registry
+            .lock()
+            .expect("registry lock")
+            .ids
+            .get(id)
+            .cloned()
+    }
+}
+
 /// The live sessions, by team code and by session id.
 #[derive(Debug, Default)]
 pub(crate) struct Registry {

@@ -648,21 +648,13 @@ impl Studies {
         tx.commit().await?;
         if let Some(id) = &session
             && let Some(shared) = inner.shared.upgrade()
+            && let Some(h) = shared.session(id)
         {
-            let h = shared
-                .registry
-                .lock()
-                .expect("registry lock")
-                .ids
-                .get(id)
-                .cloned();
-            if let Some(h) = h {
-                let _ =
-                    h.tx.send(Event::Remove {
-                        pid: pseudonym.to_string(),
-                    })
-                    .await;
-            }
+            let _ =
+                h.tx.send(Event::Remove {
+                    pid: pseudonym.to_string(),
+                })
+                .await;
         }
         Ok(Removed {
             pseudonym: pseudonym.to_string(),
