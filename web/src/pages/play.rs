@@ -117,7 +117,11 @@ impl Play {
             SocketEvent::Open => {
                 let hello = self.join.hello(self.token().as_deref());
                 self.send(&hello);
-                conn("open", &format!("joining team {}\u{2026}", self.join.team));
+                // "open" is kept for a seat the server has given (Welcome).
+                conn(
+                    "joining",
+                    &format!("joining team {}\u{2026}", self.join.team),
+                );
                 false
             }
             SocketEvent::Text(text) => {
@@ -273,7 +277,7 @@ impl Play {
                 // in another tab): try again shortly, then believe it.
                 self.rehello_tries += 1;
                 self.rehello_at = Some(now + 1000.0);
-                conn("open", &format!("{} Trying again\u{2026}", r.text));
+                conn("joining", &format!("{} Trying again\u{2026}", r.text));
                 false
             }
             Update::Refused(r) => {
