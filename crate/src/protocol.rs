@@ -135,6 +135,16 @@ pub enum Teammates {
     Learned,
 }
 
+impl Teammates {
+    /// The name in options, study files and the console.
+    pub fn name(self) -> &'static str {
+        match self {
+            Teammates::Agents => "agents",
+            Teammates::Learned => "learned",
+        }
+    }
+}
+
 /// One quick-chat request a page offers: a button labelled `label` that
 /// sends `command` (a slash command) as chat.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

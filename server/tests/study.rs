@@ -505,3 +505,115 @@ async fn a_team_plays_its_missions_in_order_with_its_conditions_advisor() {
     assert_eq!(m["sessions"].as_array().unwrap().len(), 4, "{m}");
     srv.abort();
 }
+
+/// A stand-in teammate model: uniform logits, so its seats act at random
+/// (enough to tell its seats from the planning agents' in the log).
+#[derive(Debug)]
+struct Uniform;
+
+impl usar_core::agents::learned::Policy for Uniform {
+    fn grid(&self) -> (usize, usize) {
+        (17, 28)
+    }
+    fn logits(&self, _obs: &[f32]) -> Result<[f32; 10], String> {
+        Ok([0.0; 10])
+    }
+}
+
+/// A condition with `teammates = "learned"` plays the learned teammate's
+/// environment with the model in every seat no person holds, and a study
+/// that cannot is refused when the server starts, naming the field.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_learned_condition_plays_the_models_environment_with_learned_seats() {
+    use usar_core::grid::GridConfig;
+    use usar_core::log::{Data, parse_log};
+    use usar_core::protocol::Teammates;
+    let trained = GridConfig {
+        mission: "saturn-a".into(),
+        region: "top-left".into(),
+        mission_steps: Some(40),
+        planning: false,
+        ..GridConfig::default()
+    };
+    let teammate = || usar_server::LearnedTeammate {
+        name: "uniform".into(),
+        policy: std::sync::Arc::new(Uniform),
+        grid: trained.clone(),
+    };
+    let learned = |c: &mut StudyConfig| {
+        c.people = 1;
+        c.join_timeout_s = 1;
+        c.practice = None;
+        c.missions = vec![vec!["saturn-a".into()]];
+        c.mission_steps = None;
+        c.conditions.truncate(1);
+        c.conditions[0].teammates = Teammates::Learned;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let start_with = async |study: StudyConfig, t: Option<usar_server::LearnedTeammate>| {
+        let mut config = Config::new(SocketAddr::from(([127, 0, 0, 1], 0)), dir.path().into());
+        config.admin_token = Some(TOKEN.into());
+        config.studies = vec![study];
+        config.teammate = t;
+        config.linger = Duration::from_secs(30);
+        start(config).await
+    };
+    // Refused: no learned teammate; a mission the model does not play; a
+    // length the model's sessions would not honour.
+    let refused = [
+        (tiny(learned), None, "the server has none"),
+        (
+            tiny(|c| {
+                learned(c);
+                c.missions = vec![vec!["saturn-b".into()]];
+            }),
+            Some(teammate()),
+            "every mission must be saturn-a, not saturn-b",
+        ),
+        (
+            tiny(|c| {
+                learned(c);
+                c.mission_steps = Some(60);
+            }),
+            Some(teammate()),
+            "leave mission_steps out",
+        ),
+    ];
+    for (study, t, want) in refused {
+        let Err(e) = start_with(study, t).await else {
+            panic!("a study the server cannot run started ({want})");
+        };
+        let e = format!("{e:#}");
+        assert!(
+            e.contains("conditions[0].teammates") && e.contains(want),
+            "{e}"
+        );
+    }
+    let srv = start_with(tiny(learned), Some(teammate())).await.unwrap();
+    let addr = srv.addr;
+    let a = to_lobby(addr, "test-tiny", "ANN").await;
+    until_within(60, "the survey", async || {
+        state(addr, "test-tiny", &a).await["phase"] == "survey"
+    })
+    .await;
+    let o = overview(addr).await;
+    assert_eq!(o["conditions"][0]["teammates"], "learned", "{o}");
+    let (_, m) = call(addr, "GET", "/api/admin/studies/test-tiny/manifest", None).await;
+    let id = m["sessions"][0].as_str().unwrap().to_string();
+    let log = parse_log(&std::fs::read_to_string(srv.log_path(&id)).unwrap()).unwrap();
+    let Some(Data::TrialStart(start)) = log.first().map(|m| &m.data) else {
+        panic!("no trial start");
+    };
+    assert_eq!(start.config.region, "top-left");
+    let ids: Vec<&str> = start
+        .players
+        .iter()
+        .map(|p| p.participant_id.as_str())
+        .collect();
+    assert_eq!(
+        ids[1..],
+        ["learned-engineer-1", "learned-transporter-2"],
+        "{ids:?}"
+    );
+    srv.abort();
+}

@@ -275,7 +275,7 @@ function studyView(name) {
   const counts = el('table', null, { class: 'counts' });
   const thead = el('thead');
   const hr = el('tr');
-  hr.append(el('th', 'condition'), el('th', 'advisor'), el('th', 'teams'));
+  hr.append(el('th', 'condition'), el('th', 'advisor'), el('th', 'teammates'), el('th', 'teams'));
   for (const [, label] of COUNTS) hr.append(el('th', label));
   hr.append(el('th', 'other outcomes'));
   thead.append(hr);
@@ -335,9 +335,9 @@ function removedText(r) {
   return `removed ${r.pseudonym} (outcome ${r.outcome}${code})${where}`;
 }
 
-function countRow(label, advisor, c) {
+function countRow(label, c) {
   const tr = el('tr');
-  tr.append(el('td', label), el('td', advisor ?? ''), el('td', c.teams ?? ''));
+  tr.append(el('td', label), el('td', c.advisor ?? ''), el('td', c.teammates ?? ''), el('td', c.teams ?? ''));
   for (const [k] of COUNTS) tr.append(el('td', c[k] ?? 0, { 'data-count': k }));
   const others = Object.entries(c.outcomes ?? {})
     .filter(([o]) => !['completed', 'dropped', 'teammate_dropped'].includes(o))
@@ -352,12 +352,12 @@ function renderStudy(st) {
   setText(v.title, st.title ? `${st.title} (${st.study})` : st.study);
   setText(v.sub, `${st.arrived} arrived, ${st.before_lobby} before the lobby, ${st.survey} in the survey, ${st.teams} team(s)`);
   const rows = [];
-  const all = countRow('all', '', st);
+  const all = countRow('all', { ...st, advisor: '', teammates: '' });
   all.dataset.condition = '';
   all.classList.add('total');
   rows.push(all);
   for (const c of st.conditions ?? []) {
-    const tr = countRow(c.condition, c.advisor, c);
+    const tr = countRow(c.condition, c);
     tr.dataset.condition = c.condition;
     rows.push(tr);
   }

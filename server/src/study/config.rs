@@ -14,6 +14,8 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use usar_core::advisor::AdvisorMode;
 use usar_core::catalog::Catalog;
+use usar_core::grid::GridConfig;
+use usar_core::protocol::Teammates;
 
 /// A study, as its file says.
 #[derive(Clone, Debug, Deserialize)]
@@ -136,6 +138,16 @@ pub struct Condition {
     /// The advisor the team's sessions run: on, rules or off.
     #[serde(deserialize_with = "advisor", serialize_with = "advisor_name")]
     pub advisor: AdvisorMode,
+    /// Who plays the seats no person holds, or one a person left: the
+    /// planning agents (`agents`, the default) or the server's learned
+    /// teammate (`learned`), which plays the environment its model was
+    /// trained in (see [`StudyConfig::check_teammate`]).
+    #[serde(default = "agents")]
+    pub teammates: Teammates,
+}
+
+fn agents() -> Teammates {
+    Teammates::Agents
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -570,6 +582,52 @@ impl StudyConfig {
     pub fn condition(&self, name: &str) -> Option<&Condition> {
         self.conditions.iter().find(|c| c.name == name)
     }
+
+    /// Checked when the server starts, since it needs the server's learned
+    /// teammate (`name`, trained in `grid`; `None`: the server has none).
+    /// A condition with learned teammates plays the model's environment as
+    /// it is: its mission, region and length, without planning. So every
+    /// mission of the study must be the model's, and the study may not set
+    /// a length or a planning stage, which the model's sessions would
+    /// silently not honour.
+    pub fn check_teammate(&self, teammate: Option<(&str, &GridConfig)>) -> Result<()> {
+        let Some((i, c)) = self
+            .conditions
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.teammates == Teammates::Learned)
+        else {
+            return Ok(());
+        };
+        let field = format!("conditions[{i}].teammates");
+        let Some((name, grid)) = teammate else {
+            bail!(
+                "field {field}: condition `{}` has learned teammates, but the server has none \
+                 (usar serve --teammate-model, without --no-teammate)",
+                c.name
+            );
+        };
+        let steps = grid
+            .mission_steps
+            .map_or("the mission's steps".to_string(), |n| format!("{n} steps"));
+        let plays = format!(
+            "the learned teammate {name} plays {}'s {} region for {steps} without planning",
+            grid.mission, grid.region
+        );
+        if let Some(m) = self.missions.iter().flatten().find(|m| **m != grid.mission) {
+            bail!(
+                "field {field}: {plays}, so every mission must be {}, not {m}",
+                grid.mission
+            );
+        }
+        if self.mission_steps.is_some() {
+            bail!("field {field}: {plays}; leave mission_steps out");
+        }
+        if self.planning {
+            bail!("field {field}: {plays}; set planning = false");
+        }
+        Ok(())
+    }
 }
 
 fn check_id(id: &str) -> Result<(), String> {
@@ -637,6 +695,24 @@ mod tests {
         assert!(e.contains("field speed"), "{e}");
         let bad = TINY.replacen("\"training\"", "\"saturn-z\"", 1);
         assert!(err(&bad).contains("practice.mission"), "{}", err(&bad));
+        let bad = TINY.replacen(
+            "advisor = \"off\"",
+            "advisor = \"off\"\nteammates = \"robots\"",
+            1,
+        );
+        let e = err(&bad);
+        assert!(
+            e.contains("conditions[1].teammates") && e.contains("learned"),
+            "{e}"
+        );
+        let good = TINY.replacen(
+            "advisor = \"off\"",
+            "advisor = \"off\"\nteammates = \"learned\"",
+            1,
+        );
+        let c = StudyConfig::parse(&good).unwrap();
+        assert_eq!(c.conditions[0].teammates, Teammates::Agents);
+        assert_eq!(c.conditions[1].teammates, Teammates::Learned);
     }
 
     #[test]

@@ -45,7 +45,7 @@ use std::sync::{Arc, OnceLock, Weak};
 use std::time::Duration;
 use tokio::sync::mpsc;
 use usar_core::grid::{GridConfig, N_AGENTS};
-use usar_core::protocol::TeamOptions;
+use usar_core::protocol::{TeamOptions, Teammates};
 use usar_core::role::Role;
 
 pub use db::sqlite_url;
@@ -105,6 +105,8 @@ pub struct ConditionOverview {
     pub condition: String,
     /// `on`, `rules` or `off`.
     pub advisor: String,
+    /// Who plays the AI seats: `agents` or `learned`.
+    pub teammates: String,
     pub teams: u64,
     /// Participants in teams of this condition.
     pub arrived: u64,
@@ -300,6 +302,9 @@ impl Studies {
             if studies.insert(s.name.clone(), s.clone()).is_some() {
                 bail!("two studies are named `{}`", s.name);
             }
+            let teammate = config.teammate.as_ref().map(|t| (t.name.as_str(), &t.grid));
+            s.check_teammate(teammate)
+                .with_context(|| format!("study `{}`", s.name))?;
             for c in &s.conditions {
                 if config.advisor_for(c.advisor).is_none() {
                     bail!(
@@ -406,6 +411,7 @@ impl Studies {
                     ConditionOverview {
                         condition: k.name.clone(),
                         advisor: k.advisor.name().to_string(),
+                        teammates: k.teammates.name().to_string(),
                         ..ConditionOverview::default()
                     },
                 )
@@ -1065,15 +1071,28 @@ impl Inner {
         let Some(shared) = self.shared.upgrade() else {
             return;
         };
-        let options = TeamOptions {
-            mission: Some(s.mission.clone()),
-            speed: Some(c.speed),
-            planning: Some(c.planning),
-            mission_steps: c.mission_steps,
-            ..TeamOptions::default()
+        let condition = c.condition(&s.condition);
+        let learned = condition.is_some_and(|k| k.teammates == Teammates::Learned);
+        // Learned teammates play their model's environment, which the study
+        // was checked to name (`StudyConfig::check_teammate`).
+        let options = if learned {
+            TeamOptions {
+                speed: Some(c.speed),
+                teammates: Some(Teammates::Learned),
+                ..TeamOptions::default()
+            }
+        } else {
+            TeamOptions {
+                mission: Some(s.mission.clone()),
+                speed: Some(c.speed),
+                planning: Some(c.planning),
+                mission_steps: c.mission_steps,
+                ..TeamOptions::default()
+            }
         };
+        let max_speed = c.speed.max(shared.config.max_speed);
         let mut setup =
-            match Setup::with_max_speed(Some(&options), c.speed.max(shared.config.max_speed), None)
+            match Setup::with_max_speed(Some(&options), max_speed, shared.config.teammate.as_ref())
             {
                 Ok(s) => s,
                 Err(e) => {
@@ -1082,9 +1101,7 @@ impl Inner {
                     return;
                 }
             };
-        setup.advisor = c
-            .condition(&s.condition)
-            .and_then(|k| shared.config.advisor_for(k.advisor));
+        setup.advisor = condition.and_then(|k| shared.config.advisor_for(k.advisor));
         setup.reserve = Some(Reserve {
             seats: s.seats.clone(),
             join_timeout: Duration::from_secs(c.join_timeout_s),
