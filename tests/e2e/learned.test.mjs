@@ -4,13 +4,15 @@
 // WasmPolicy) and only then starts the mission; the two AI seats are the
 // model's (`learned-…` in the log) and act; the session log replays
 // natively without the model. Needs static/forecast built (scripts/build-web.sh).
+// The hosted test plays the same teammate on the server (`usar serve` loads
+// it by default) from `/play?…&teammates=learned`.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
-import { writeFileSync } from 'node:fs';
+import { existsSync, readFileSync, writeFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { tmpdir } from 'node:os';
-import { ctx, artifacts, attr, openPage, phaseIs } from './harness.mjs';
+import { ctx, artifacts, attr, openPage, openIn, launchBrowser, phaseIs } from './harness.mjs';
 
 const LEARNED = 'index.html?mode=solo&teammates=learned&seed=4&speed=20';
 
@@ -112,4 +114,45 @@ test('solo &teammates=learned with a mission is refused, naming the field', asyn
   const e = await attr(page, '#status', 'data-error');
   assert.match(e, /^mission cannot be set with teammates=learned: the learned teammates play the environment they were trained in/);
   await page.close();
+});
+
+test('hosted &teammates=learned: the server\'s model plays the two free seats in its region, and the log replays', async (t) => {
+  const browser = await launchBrowser();
+  t.after(() => browser.close());
+  const errors = [];
+  const team = `LRN-${process.pid}`;
+  const page = await openIn(await browser.newContext({ viewport: { width: 640, height: 400 } }),
+    `play?team=${team}&teammates=learned&speed=8&role=medic&name=Lu`, errors);
+  await page.locator('#lobby-seats li[data-me=true]').waitFor({ timeout: 30000 });
+  await page.locator('#lobby-start').click();
+  await phaseIs(page, 'mission', 30000);
+  // Seated: the server told the page its region, and the page draws it.
+  await page.waitForFunction(() => document.querySelector('#conn')?.dataset.seat !== undefined, null, { timeout: 30000 });
+  const list = await (await fetch(ctx.base + 'api/sessions')).json();
+  const live = list.find((x) => x.team === team);
+  assert.ok(live, `no live session of team ${team}`);
+  await page.waitForFunction(() => Number(document.querySelector('#status')?.dataset.step) >= 40, null, { timeout: 60000 });
+  await page.screenshot({ path: join(artifacts, 'learned-hosted.png') });
+  await page.locator('#end').waitFor({ state: 'visible', timeout: 120000 });
+  const shown = (await page.locator('#final-score').textContent()).trim();
+  // The server's log: the card's environment, the model's seats, and a replay
+  // to the score the page showed.
+  const file = join(ctx.data, 'sessions', `${live.session}.jsonl`);
+  for (let i = 0; i < 50 && !existsSync(file); i++) await new Promise((r) => setTimeout(r, 200));
+  const lines = readFileSync(file, 'utf8').trim().split('\n').map((l) => JSON.parse(l));
+  const start = lines.find((l) => l.msg.sub_type === 'start');
+  assert.equal(start.data.config.region, 'top-left');
+  assert.equal(start.data.config.planning, false);
+  const ids = start.data.players.map((p) => p.participant_id);
+  console.log('players', ids.join(', '), 'score', shown);
+  assert.deepEqual(ids.slice(1), ['learned-engineer-1', 'learned-transporter-2']);
+  const acted = lines.filter((l) => l.msg.sub_type === 'state')
+    .filter((s) => [1, 2].some((i) => s.data.inputs[i] && s.data.inputs[i].action !== 'still')).length;
+  assert.ok(acted >= 20, `${acted} steps where a learned seat acted`);
+  const r = spawnSync(ctx.bin, ['replay', file], { encoding: 'utf8' });
+  assert.equal(r.status, 0, `usar replay failed: ${r.stderr}`);
+  const summary = JSON.parse(r.stdout.trim().split('\n').pop());
+  assert.equal(summary.ok, true);
+  assert.equal(String(summary.score), shown);
+  assert.deepEqual(errors, []);
 });
