@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export PATH="$HOME/.cargo/bin:$PATH"
 target="${CARGO_TARGET_DIR:-target}"
-step() { echo; echo "== $*"; }
+# Each step says when it started (seconds into the run), for the CI budgets.
+step() { echo; echo "== [${SECONDS} s] $*"; }
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
@@ -64,3 +65,4 @@ step "browser end-to-end tests (Playwright, Debian's Chromium)"
 bash scripts/build-web.sh
 cargo build -p usar
 (cd tests && USAR_BIN="$(cd .. && realpath "$target")/debug/usar" node --test e2e/)
+step "all tests passed"

@@ -42,7 +42,7 @@ def find_usar_bin() -> Path | None:
 
 def under_ci() -> bool:
     """The tests run under CI: `CI` is set and is not empty, `0` or `false`
-    (the rule of the Rust tests, tests/maps_cli.rs)."""
+    (the rule of the Rust tests, tests/cli/maps.rs)."""
     return os.environ.get("CI", "") not in ("", "0", "false")
 
 

@@ -2,9 +2,6 @@
 //! under random play, invariants, determinism, batching and baselines. The
 //! first two also run in the browser; the rest (random play, proptest) natively.
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
 use std::sync::Arc;
 use usar_core::catalog::Catalog;
 use usar_core::graph::{BuildOptions, EnvConfig, GRAPH_REGIONS, GraphEnv, GraphError, GraphMap};

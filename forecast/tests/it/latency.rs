@@ -2,15 +2,12 @@
 //! windows), printed for the fixture and every shipped model, and of one
 //! advisor gate decision (one candidate) for the gate fixture and every
 //! shipped gate: natively with
-//! `cargo test -p usar-forecast --release --test latency -- --nocapture`, in
+//! `cargo test -p usar-forecast --release --test it latency:: -- --nocapture`, in
 //! headless Chromium with `wasm-pack test --headless --chrome --release
-//! forecast --test latency` (the figure the 10 ms budget is about). It only
+//! forecast --test it` (the figure the 10 ms budget is about). It only
 //! reports; the page measures its own figure in `#perf`.
 
 use usar_forecast::{Forecaster, GATE_INPUTS, GateModel, N_FEATURES, WINDOWS};
-
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
 
 include!(concat!(env!("OUT_DIR"), "/shipped_models.rs"));
 
@@ -87,8 +84,8 @@ fn measure_gate(name: &str, onnx: &[u8], card: &str) {
 fn gate_latency() {
     measure_gate(
         "gate-fixture",
-        include_bytes!("fixtures/gate-fixture.onnx"),
-        include_str!("fixtures/gate-fixture.json"),
+        include_bytes!("../fixtures/gate-fixture.onnx"),
+        include_str!("../fixtures/gate-fixture.json"),
     );
     for (name, onnx, card, _) in SHIPPED_GATES {
         measure_gate(name, onnx, card);
@@ -100,8 +97,8 @@ fn gate_latency() {
 fn latency() {
     measure(
         "fixture",
-        include_bytes!("fixtures/fixture.onnx"),
-        include_str!("fixtures/fixture.json"),
+        include_bytes!("../fixtures/fixture.onnx"),
+        include_str!("../fixtures/fixture.json"),
     );
     for (name, onnx, card, _) in SHIPPED_MODELS {
         measure(name, onnx, card);

@@ -2,9 +2,7 @@
 //! the server in-process: the token rules, and every session control, with
 //! protocol clients playing over loopback.
 
-mod common;
-
-use common::{http, until};
+use crate::common::{http, until};
 use serde_json::{Value, json};
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};

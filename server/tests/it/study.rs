@@ -4,9 +4,7 @@
 //! test runs on SQLite and, when `USAR_TEST_POSTGRES` names a server (as
 //! scripts/test.sh does), on a fresh Postgres database too.
 
-mod common;
-
-use common::{http, until_within};
+use crate::common::{http, until_within};
 use serde_json::{Value, json};
 use std::collections::{BTreeMap, BTreeSet};
 use std::net::SocketAddr;
@@ -16,7 +14,7 @@ use usar_server::study::StudyConfig;
 use usar_server::{Config, Running, start};
 
 const TOKEN: &str = "0123456789abcdef-console-token";
-const TINY: &str = include_str!("../../studies/test-tiny.toml");
+const TINY: &str = include_str!("../../../studies/test-tiny.toml");
 
 /// The databases to run on: SQLite (`None`: the default file under the data
 /// directory) and a new database on `USAR_TEST_POSTGRES`, if set. Under CI

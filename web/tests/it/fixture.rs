@@ -6,9 +6,6 @@ use usar_core::grid::{
     Action, AgentInput, GridConfig, GridSim, MarkerCommand, MarkerKind, N_AGENTS,
 };
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
 /// `state_hash` after [`script`] (committed fixture; change only with the simulator).
 const FINAL_STATE_HASH: u64 = 0x30c0_a0de_4000_e4b4;
 const FINAL_SCORE: u32 = 0;

@@ -8,14 +8,11 @@ use usar_forecast::{
     ForecastError, Forecaster, GOLDEN_TOLERANCE, N_FEATURES, WINDOWS, golden_error,
 };
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
 include!(concat!(env!("OUT_DIR"), "/shipped_models.rs"));
 
-const FIXTURE_ONNX: &[u8] = include_bytes!("fixtures/fixture.onnx");
-const FIXTURE_CARD: &str = include_str!("fixtures/fixture.json");
-const FIXTURE_GOLDEN: &str = include_str!("fixtures/fixture.golden.json");
+const FIXTURE_ONNX: &[u8] = include_bytes!("../fixtures/fixture.onnx");
+const FIXTURE_CARD: &str = include_str!("../fixtures/fixture.json");
+const FIXTURE_GOLDEN: &str = include_str!("../fixtures/fixture.golden.json");
 
 #[derive(Deserialize)]
 struct Golden {

@@ -4,12 +4,8 @@
 //! code, the lobby still holds its people, and no code is issued twice.
 //! On SQLite, and on Postgres when `USAR_TEST_POSTGRES` names a server.
 
-mod common;
-#[path = "../server/tests/common/mod.rs"]
-mod http;
-
-use common::serve;
-use http::{http, until_within};
+use crate::common::serve;
+use crate::http::{http, until_within};
 use serde_json::{Value, json};
 use std::net::SocketAddr;
 use std::path::Path;

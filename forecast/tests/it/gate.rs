@@ -10,16 +10,13 @@ use usar_core::features::{FEATURES_VERSION, N_FEATURES};
 use usar_core::role::Role;
 use usar_forecast::{ForecastError, Forecaster, GOLDEN_TOLERANCE, GateModel, golden_error};
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
 include!(concat!(env!("OUT_DIR"), "/shipped_models.rs"));
 
-const GATE_ONNX: &[u8] = include_bytes!("fixtures/gate-fixture.onnx");
-const GATE_CARD: &str = include_str!("fixtures/gate-fixture.json");
-const GATE_GOLDEN: &str = include_str!("fixtures/gate-fixture.golden.json");
-const FORECAST_ONNX: &[u8] = include_bytes!("fixtures/fixture.onnx");
-const FORECAST_CARD: &str = include_str!("fixtures/fixture.json");
+const GATE_ONNX: &[u8] = include_bytes!("../fixtures/gate-fixture.onnx");
+const GATE_CARD: &str = include_str!("../fixtures/gate-fixture.json");
+const GATE_GOLDEN: &str = include_str!("../fixtures/gate-fixture.golden.json");
+const FORECAST_ONNX: &[u8] = include_bytes!("../fixtures/fixture.onnx");
+const FORECAST_CARD: &str = include_str!("../fixtures/fixture.json");
 
 #[derive(Deserialize)]
 struct Golden {

@@ -6,11 +6,8 @@ use std::collections::{BTreeSet, VecDeque};
 use usar_core::catalog::{Catalog, MISSION_IDS};
 use usar_core::map::{Building, Cell, CellIdx, MapError, Mission, NO_AREA, VictimType};
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
-const BUILDING: &str = include_str!("../../maps/saturn/building.json");
-const SATURN_A: &str = include_str!("../../maps/missions/saturn-a.json");
+const BUILDING: &str = include_str!("../../../maps/saturn/building.json");
+const SATURN_A: &str = include_str!("../../../maps/missions/saturn-a.json");
 const BUILDING_FILE: &str = "maps/saturn/building.json";
 const MISSION_FILE: &str = "maps/missions/saturn-a.json";
 

@@ -2,9 +2,7 @@
 //! holds every tick it finished, and on restart the session is closed as
 //! interrupted and replays with `usar replay`.
 
-mod common;
-
-use common::serve;
+use crate::common::serve;
 use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};

@@ -13,8 +13,6 @@ use usar_web::scene::{self, EYE_HEIGHT, FLOOR, Memory, WALL};
 use wasm_bindgen::JsCast;
 use wasm_bindgen_test::*;
 
-wasm_bindgen_test_configure!(run_in_browser);
-
 const W: u32 = 64;
 const H: u32 = 64;
 

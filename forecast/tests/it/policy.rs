@@ -12,9 +12,6 @@ use usar_core::log::{Data, parse_log, replay};
 use usar_core::trial::{LogSpec, Seat, Trial, TrialConfig};
 use usar_forecast::{ForecastError, GOLDEN_TOLERANCE, PolicyModel, golden_error};
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
 include!(concat!(env!("OUT_DIR"), "/shipped_models.rs"));
 
 #[derive(Deserialize)]

@@ -12,9 +12,6 @@ use usar_core::grid::{
 };
 use usar_core::map::{AreaIdx, Cell, CellIdx, VictimType};
 
-#[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
-
 fn config(steps: u32) -> GridConfig {
     GridConfig {
         planning: false,
