@@ -35,6 +35,7 @@ def main(argv=None) -> None:
     add_a2c_args(p, steps=40_000, eval_every=10_000)
     p.add_argument("--init", type=Path, default=None, help="a behaviour-cloned model.pt to fine-tune")
     p.add_argument("--critic-warmup", type=int, default=50, help="with --init: batches that train only the value")
+    p.add_argument("--kind", default=None, help="the run's kind in its metrics (default: ft with --init, else rl)")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -65,7 +66,7 @@ def main(argv=None) -> None:
         rows = evaluate(net, config, a.eval_episodes, usar.child_seed(eval_seed, len(evals)))
         e = {"steps": steps, "wall_s": round(time.perf_counter() - t0, 1), **summarize(rows, seed=len(evals) + 1)}
         evals.append(e)
-        tag = "ft" if a.init else "rl"
+        tag = a.kind or ("ft" if a.init else "rl")
         print(f"[{tag} {a.config}] {steps} steps: M1 {e['m1']['mean']:.1f} [{e['m1']['lo']:.1f}, {e['m1']['hi']:.1f}], "
               f"reward {e['reward']['mean']:.1f}, rubble {e['rubble_cleared']['mean']:.1f} ({e['wall_s']} s)", flush=True)
 
@@ -123,7 +124,7 @@ def main(argv=None) -> None:
         per = a.envs * a.rollout
         if steps // a.eval_every != (steps - per) // a.eval_every or steps >= a.steps:
             do_eval()
-    metrics = {"kind": "ft" if a.init else "rl", "config_name": a.config, "config": config, "seed": seed,
+    metrics = {"kind": a.kind or ("ft" if a.init else "rl"), "config_name": a.config, "config": config, "seed": seed,
                "env_seed": env_seed, "eval_seed": eval_seed, "steps": steps, "batches": batches,
                "wall_s": round(time.perf_counter() - t0, 1), "args": {k: str(v) for k, v in vars(a).items()},
                "train_episodes": len(train_scores), "evals": evals}
