@@ -15,7 +15,7 @@
 # CommNet on the full 79-node building, FULL_STEPS steps, default 60000), JOBS (runs in parallel, default 3), VENV, CARGO_TARGET_DIR, USAR (the CLI, for the
 # greedy baseline; built when missing), QMIX (run: also QMix and VDN from BenchMARL,
 # about 15 frames/s here, so off by default; see docs/learning.md),
-# QMIX_FRAMES (frames per QMix/VDN run, default 6000).
+# QMIX_FRAMES (frames per QMix/VDN run, default 20000).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
@@ -30,7 +30,7 @@ VENV=${VENV:-$HOME/.cache/usar/venv-train}
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$HOME/.cache/usar/target-train}
 USAR=${USAR:-$CARGO_TARGET_DIR/release/usar}
 QMIX=${QMIX:-skip}
-QMIX_FRAMES=${QMIX_FRAMES:-6000}
+QMIX_FRAMES=${QMIX_FRAMES:-20000}
 RUNS=$ROOT/train/marl/runs
 RESULTS=$ROOT/train/marl/results
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
