@@ -10,7 +10,7 @@
 //! differently from the ones it was trained on.
 
 use crate::card::{mismatch, read_card};
-use crate::{ForecastError, check_names, model_err, run_err};
+use crate::{ForecastError, check_names, model_err, plan, run_err};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
@@ -164,12 +164,8 @@ impl GateModel {
         let card = GateCard::parse(card_json)?;
         let graph = onnx().model_for_read(&mut &model[..]).map_err(model_err)?;
         check_io(&graph, &card)?;
-        let graph = graph
-            .with_input_fact(0, f32::fact([1, GATE_INPUTS]).into())
-            .map_err(model_err)?
-            .into_optimized()
-            .map_err(model_err)?;
-        let plan = runnable(graph, &[1], &card.output.shape)?;
+        let out = format!("f32 {}", shape_text(&card.output.shape));
+        let plan = plan(graph, &[1, GATE_INPUTS], &[1], out)?;
         Ok(GateModel {
             plan,
             card,
@@ -237,25 +233,6 @@ impl Gate for GateModel {
     fn expected_gain(&mut self, input: &[f32; GATE_INPUTS]) -> Result<f32, String> {
         GateModel::expected_gain(self, input).map_err(|e| e.to_string())
     }
-}
-
-/// The optimized graph's plan, once its output is f32 of shape `want` (the
-/// batch fixed to one); `card` is the card's output shape, for the error.
-pub(crate) fn runnable(
-    graph: TypedModel,
-    want: &[usize],
-    card: &[CardDim],
-) -> Result<Arc<TypedRunnableModel>, ForecastError> {
-    let out = graph.output_fact(0).map_err(model_err)?;
-    let shape = out.shape.as_concrete().map(<[usize]>::to_vec);
-    if out.datum_type != f32::datum_type() || shape.as_deref() != Some(want) {
-        return Err(ForecastError::ModelMismatch {
-            what: "output",
-            found: format!("{out:?}"),
-            card: format!("f32 {}", shape_text(card)),
-        });
-    }
-    graph.into_runnable().map_err(model_err)
 }
 
 /// The graph's one input and one output against the card, before the batch

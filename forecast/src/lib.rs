@@ -110,6 +110,32 @@ pub enum ForecastError {
     Read { path: String, error: String },
 }
 
+/// A graph's plan, with its input fixed to `input` (the batch one), optimized
+/// once, and its output checked to be f32 of shape `want`; `card` is what
+/// the card says of that output, for the error. Every model loads this way.
+pub(crate) fn plan(
+    graph: InferenceModel,
+    input: &[usize],
+    want: &[usize],
+    card: String,
+) -> Result<Arc<TypedRunnableModel>, ForecastError> {
+    let graph = graph
+        .with_input_fact(0, f32::fact(input).into())
+        .map_err(model_err)?
+        .into_optimized()
+        .map_err(model_err)?;
+    let out = graph.output_fact(0).map_err(model_err)?;
+    let shape = out.shape.as_concrete().map(<[usize]>::to_vec);
+    if out.datum_type != f32::datum_type() || shape.as_deref() != Some(want) {
+        return Err(ForecastError::ModelMismatch {
+            what: "output",
+            found: format!("{out:?}"),
+            card,
+        });
+    }
+    graph.into_runnable().map_err(model_err)
+}
+
 fn model_err(e: impl fmt::Display) -> ForecastError {
     ForecastError::Model(format!("{e:#}"))
 }
@@ -156,22 +182,8 @@ impl Forecaster {
             .model_for_read(&mut &onnx[..])
             .map_err(model_err)?;
         check_io(&model, &card)?;
-        let input_shape = [1, WINDOWS, N_FEATURES];
-        let model = model
-            .with_input_fact(0, f32::fact(input_shape).into())
-            .map_err(model_err)?
-            .into_optimized()
-            .map_err(model_err)?;
-        let out = model.output_fact(0).map_err(model_err)?;
-        let out_shape = out.shape.as_concrete().map(<[usize]>::to_vec);
-        if out.datum_type != f32::datum_type() || out_shape.as_deref() != Some(&[1, WINDOWS][..]) {
-            return Err(ForecastError::ModelMismatch {
-                what: "output",
-                found: format!("{out:?}"),
-                card: format!("f32 {:?}", card.output.shape),
-            });
-        }
-        let plan = model.into_runnable().map_err(model_err)?;
+        let out = format!("f32 {:?}", card.output.shape);
+        let plan = plan(model, &[1, WINDOWS, N_FEATURES], &[1, WINDOWS], out)?;
         Ok(Forecaster {
             plan,
             card,

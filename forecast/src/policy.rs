@@ -11,8 +11,8 @@
 //! laid out differently from the one it learned from.
 
 use crate::card::{mismatch, read_card};
-use crate::gate::{CardDim, CardTensor, runnable, shape_text};
-use crate::{ForecastError, check_names, model_err, run_err};
+use crate::gate::{CardDim, CardTensor, shape_text};
+use crate::{ForecastError, check_names, model_err, plan, run_err};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
@@ -211,12 +211,8 @@ impl PolicyModel {
                 card: format!("f32 {}", shape_text(&card.input.shape)),
             });
         }
-        let graph = graph
-            .with_input_fact(0, f32::fact([1, rows, cols, CHANNELS]).into())
-            .map_err(model_err)?
-            .into_optimized()
-            .map_err(model_err)?;
-        let plan = runnable(graph, &[1, N_ACTIONS], &card.output.shape)?;
+        let out = format!("f32 {}", shape_text(&card.output.shape));
+        let plan = plan(graph, &[1, rows, cols, CHANNELS], &[1, N_ACTIONS], out)?;
         Ok(PolicyModel {
             plan,
             card,
